@@ -1,0 +1,74 @@
+cmake_minimum_required(VERSION 3.24)
+project(hexnav VERSION 0.1.0 LANGUAGES C CXX)
+
+# CUDA is a language of the build wherever nvcc is found: kernels/ compiles in
+# CI even though no device runs there.
+include(CheckLanguage)
+check_language(CUDA)
+set(_hexnav_cuda_default OFF)
+if(CMAKE_CUDA_COMPILER)
+  set(_hexnav_cuda_default ON)
+endif()
+option(HEXNAV_CUDA "Build the CUDA backend (kernels/)" ${_hexnav_cuda_default})
+option(HEXNAV_TESTS "Build the Catch2 tests" ON)
+option(HEXNAV_PYTHON "Build the Python module (nanobind)" ON)
+option(HEXNAV_TORCH "Build the LibTorch tensor export" ON)
+option(HEXNAV_BENCHMARKS "Build the benchmarks in perf/" ON)
+option(HEXNAV_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(HEXNAV_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(HEXNAV_CUDA)
+  if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+    set(CMAKE_CUDA_ARCHITECTURES 90)
+  endif()
+  enable_language(CUDA)
+  find_package(CUDAToolkit REQUIRED)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_CUDA_STANDARD 17)
+set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+find_program(HEXNAV_CCACHE ccache)
+if(HEXNAV_CCACHE)
+  set(CMAKE_C_COMPILER_LAUNCHER ${HEXNAV_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${HEXNAV_CCACHE})
+  set(CMAKE_CUDA_COMPILER_LAUNCHER ${HEXNAV_CCACHE})
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(HexnavDeps)
+
+# Flags every hexnav target shares. -ffp-contract=off: no fused multiply-add on
+# the host, so CPU and CUDA backends round identically (DESIGN section 7).
+add_library(hexnav_flags INTERFACE)
+target_compile_options(hexnav_flags INTERFACE
+  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -ffp-contract=off>
+  $<$<COMPILE_LANGUAGE:CUDA>:--fmad=false --expt-relaxed-constexpr>)
+if(HEXNAV_SANITIZE)
+  target_compile_options(hexnav_flags INTERFACE
+    $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>)
+  target_link_options(hexnav_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_subdirectory(runtime)
+if(HEXNAV_CUDA)
+  add_subdirectory(kernels)
+endif()
+add_subdirectory(samples)
+if(HEXNAV_PYTHON)
+  add_subdirectory(bindings)
+endif()
+if(HEXNAV_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(HEXNAV_BENCHMARKS)
+  add_subdirectory(perf)
+endif()

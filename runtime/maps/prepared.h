@@ -1,0 +1,35 @@
+#pragma once
+// What simulation needs of a map, prepared once: packed obstacle triangles
+// with their areas and centroids, a uniform grid of triangle ids for culling
+// and collision, and the free-triangle area table for sampling.
+#include <cstdint>
+#include <vector>
+
+#include "maps/map.h"
+
+namespace hexnav {
+
+// Default grid resolution: cells of 1/32, so one step (at most alpha*sqrt(2)
+// = 0.042 per axis) touches at most 3 x 3 cells.
+constexpr int32_t kDefaultGridCells = 32;
+
+struct PreparedMap {
+  // obstacle triangles, [T] each
+  std::vector<Triangle> triangles;  // CCW, float32, the order of `hexnav maps triangulate`
+  std::vector<float> area;          // triangle_signed_area(a, b, c) > 0
+  std::vector<Vec2> centroid;       // triangle_centroid(a, b, c)
+
+  // uniform grid over D: cell (i, j) covers [j/n, (j+1)/n] x [i/n, (i+1)/n];
+  // a triangle is listed in every cell its bounding box overlaps
+  int32_t grid_cells = kDefaultGridCells;  // n
+  std::vector<int32_t> cell_start;         // [n*n + 1] offsets into cell_triangles
+  std::vector<int32_t> cell_triangles;     // triangle ids, ascending within a cell
+
+  // free space
+  std::vector<Triangle> free_triangles;  // CCW
+  std::vector<float> free_area_cdf;      // [F] running sum of areas divided by the total, last = 1
+};
+
+PreparedMap prepare_map(const Map& map, int32_t grid_cells = kDefaultGridCells);
+
+}  // namespace hexnav
