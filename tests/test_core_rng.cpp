@@ -20,7 +20,7 @@ TEST_CASE("philox4x32 matches Random123's known-answer vectors", "[core][rng]") 
        {0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1}},
   };
   for (const Kat& k : kats) {
-    const RngWords w = philox4x32(k.key[0], k.key[1], k.ctr[0], k.ctr[1], k.ctr[2], k.ctr[3]);
+    const RngWords w = philox_4x32_10(k.key[0], k.key[1], k.ctr[0], k.ctr[1], k.ctr[2], k.ctr[3]);
     for (int i = 0; i < 4; ++i) CHECK(w.w[i] == k.out[i]);
   }
 }
@@ -28,7 +28,7 @@ TEST_CASE("philox4x32 matches Random123's known-answer vectors", "[core][rng]") 
 TEST_CASE("an RngStream puts seed, stream and purpose where the layout says", "[core][rng]") {
   const RngStream s{0x0123456789abcdefull, 42};
   const RngWords a = s.draw(RngPurpose::reset_start, 7, 3);
-  const RngWords b = philox4x32(0x89abcdef, 42, uint32_t(RngPurpose::reset_start), 7, 3, 0x01234567);
+  const RngWords b = philox_4x32_10(0x89abcdef, 42, uint32_t(RngPurpose::reset_start), 7, 3, 0x01234567);
   for (int i = 0; i < 4; ++i) CHECK(a.w[i] == b.w[i]);
   // another purpose, another number
   CHECK(s.draw(RngPurpose::reset_goal, 7, 3).w[0] != a.w[0]);

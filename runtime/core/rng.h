@@ -36,7 +36,7 @@ struct RngWords {
   uint32_t w[4];
 };
 
-HEXNAV_HD RngWords philox4x32(uint32_t k0, uint32_t k1, uint32_t c0, uint32_t c1, uint32_t c2,
+HEXNAV_HD RngWords philox_4x32_10(uint32_t k0, uint32_t k1, uint32_t c0, uint32_t c1, uint32_t c2,
                               uint32_t c3) {
   r123::Philox4x32 rng;
   const r123::Philox4x32::key_type key = {{k0, k1}};
@@ -51,7 +51,7 @@ struct RngStream {
   uint32_t stream = 0;
 
   HEXNAV_HD RngWords draw(RngPurpose purpose, uint32_t a, uint32_t b) const {
-    return philox4x32(uint32_t(seed), stream, uint32_t(purpose), a, b, uint32_t(seed >> 32));
+    return philox_4x32_10(uint32_t(seed), stream, uint32_t(purpose), a, b, uint32_t(seed >> 32));
   }
 };
 

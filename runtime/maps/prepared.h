@@ -24,12 +24,24 @@ struct PreparedMap {
   int32_t grid_cells = kDefaultGridCells;  // n
   std::vector<int32_t> cell_start;         // [n*n + 1] offsets into cell_triangles
   std::vector<int32_t> cell_triangles;     // triangle ids, ascending within a cell
+  // the same grid listing each triangle exactly once, in the cell of its
+  // centroid (grid_coordinate of the centroid): observation culling
+  std::vector<int32_t> centroid_cell_start;      // [n*n + 1]
+  std::vector<int32_t> centroid_cell_triangles;  // [T], ascending within a cell
 
   // free space
   std::vector<Triangle> free_triangles;  // CCW
   std::vector<float> free_area_cdf;      // [F] running sum of areas divided by the total, last = 1
+  // Two distinct points at clearance kSamplerClearance, found by a
+  // deterministic search (free triangle centroids, then a fine lattice):
+  // the reset sampler's last resort. prepare_map throws if none exist.
+  Vec2 fallback_start, fallback_goal;
 };
 
 PreparedMap prepare_map(const Map& map, int32_t grid_cells = kDefaultGridCells);
+
+struct MapView;
+// Host pointers into `prepared` (env/map_view.h), valid while it lives.
+MapView view_of(const PreparedMap& prepared);
 
 }  // namespace hexnav

@@ -1,0 +1,51 @@
+#pragma once
+// Launchers of the batch step and reset kernels. CUDA-free header (only
+// cudaStream_t), so host code includes it with the host compiler.
+#include <cuda_runtime_api.h>
+
+#include <cstdint>
+
+#include "env/batch_logic.h"
+
+namespace hexnav {
+
+// Per-step scratch and counters in device memory.
+struct StepDeviceState {
+  int32_t* done = nullptr;         // [B] 1 where the episode finished this call
+  int32_t* reset_rank = nullptr;   // [B] exclusive prefix sum of done
+  int32_t* bad_action = nullptr;   // [1] lowest non-finite action element, INT32_MAX if none
+  int32_t* step_successes = nullptr;  // [1] this call's successes
+  int32_t* step_collisions = nullptr; // [1]
+  int32_t* step_truncations = nullptr;// [1]
+  Curriculum* curriculum = nullptr;   // [1]
+  int32_t* unused_head = nullptr;     // [1] pool: next unused slot index
+  int32_t* head_before = nullptr;     // [1] unused_head before this call's resets
+  uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
+  int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
+  void* scan_temp = nullptr;          // CUB scratch
+  size_t scan_temp_bytes = 0;
+};
+
+// Where the pool lives on the device.
+struct DevicePool {
+  const MapView* maps = nullptr;        // [size]
+  const int32_t* map_ids = nullptr;     // [size]
+  int32_t size = 0;
+  const int32_t* unused_slots = nullptr;  // [unused_count]
+  int32_t unused_count = 0;
+};
+
+// CUB scratch bytes the scan needs for B environments.
+size_t step_scan_temp_bytes(int32_t B);
+
+// One step: action check, move and flags, curriculum, auto-resets. All
+// asynchronous on `stream`; a non-finite action leaves every state untouched
+// and sets *bad_action.
+void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePool& pool, const StepParams& sp,
+                     const StepDeviceState& st, int32_t B, cudaStream_t stream);
+
+// Resets every environment (episode 0), as at construction or reset(seed).
+void launch_env_reset_all(const EnvArrays& s, const DevicePool& pool, const StepParams& sp,
+                          const StepDeviceState& st, int32_t B, cudaStream_t stream);
+
+}  // namespace hexnav

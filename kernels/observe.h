@@ -1,0 +1,66 @@
+#pragma once
+// Launchers of the observation kernels (DESIGN section 3). CUDA-free header.
+#include <cuda_runtime_api.h>
+
+#include <cstdint>
+
+#include "env/config.h"
+#include "env/map_view.h"
+#include "map_bank.h"
+
+namespace hexnav {
+
+// Inputs every observation reads.
+struct ObserveInputs {
+  const Vec2* position = nullptr;     // [B] device
+  const Vec2* goal = nullptr;         // [B] device
+  const int32_t* map_slot = nullptr;  // [B] device
+  const MapView* maps = nullptr;      // [pool] device
+  int32_t B = 0;
+  int32_t max_triangles = 0;          // largest map in the bank (shared-memory sizing)
+};
+
+struct HexOutputs {
+  float* E;            // [B, M, K, 12]
+  uint8_t* tri_mask;   // [B, M, K]
+  float* centers;      // [B, M, 2]
+  uint8_t* cell_mask;  // [B, M]
+  float* nav;          // [B, 7]
+};
+struct TrisOutputs {
+  float* T;       // [B, N, 12]
+  uint8_t* mask;  // [B, N]
+  float* nav;     // [B, 7]
+};
+struct RasterOutputs {
+  float* global;  // [B, 4, G, G]
+  float* local;   // [B, 4, P, P]
+  float* nav;     // [B, 7]
+};
+
+// Device table of the hex cells within R in the nearer-cell order
+// (hex_nearer), as dense indices (hex_cell_index): built once per config.
+class HexCellOrder {
+ public:
+  explicit HexCellOrder(int32_t R);
+  ~HexCellOrder();
+  HexCellOrder(const HexCellOrder&) = delete;
+  HexCellOrder& operator=(const HexCellOrder&) = delete;
+  const int32_t* d_order() const { return m_d_order; }
+
+ private:
+  int32_t* m_d_order = nullptr;
+};
+
+// Throws hexnav::Error when a map of `max_triangles` triangles would not fit
+// the kernels' shared memory on the current device.
+void check_observation_fits(const EnvConfig& config, int32_t max_triangles);
+
+void launch_hex_observation(const ObserveInputs& in, const HexConfig& c, const int32_t* d_cell_order,
+                            const HexOutputs& out, cudaStream_t stream);
+void launch_tris_observation(const ObserveInputs& in, const TrisConfig& c, const TrisOutputs& out,
+                             cudaStream_t stream);
+void launch_raster_observation(const ObserveInputs& in, const RasterStaticsView* d_raster, const RasterConfig& c,
+                               const TaskConfig& task, const RasterOutputs& out, cudaStream_t stream);
+
+}  // namespace hexnav

@@ -1,0 +1,49 @@
+#include "env/batch_env.h"
+
+#include "core/error.h"
+#include "obs/features.h"
+
+namespace hexnav {
+
+BufferView BatchEnv::buffer(const std::string& name) {
+  for (BufferView& b : buffers()) {
+    if (b.name == name) return b;
+  }
+  throw Error("no buffer named \"" + name + "\"");
+}
+
+std::vector<BufferView> observation_layout(const EnvConfig& c) {
+  const int64_t B = c.num_envs;
+  auto view = [&](const char* name, DType t, std::vector<int64_t> shape) {
+    BufferView v;
+    v.name = name;
+    v.dtype = t;
+    v.shape = std::move(shape);
+    return v;
+  };
+  std::vector<BufferView> out;
+  switch (c.obs) {
+    case ObsKind::none:
+      break;
+    case ObsKind::hex:
+      out.push_back(view("obs/E", DType::float32, {B, c.hex.M, c.hex.K_cell, kTriangleFeatures}));
+      out.push_back(view("obs/tri_mask", DType::uint8, {B, c.hex.M, c.hex.K_cell}));
+      out.push_back(view("obs/centers", DType::float32, {B, c.hex.M, 2}));
+      out.push_back(view("obs/cell_mask", DType::uint8, {B, c.hex.M}));
+      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
+      break;
+    case ObsKind::tris:
+      out.push_back(view("obs/T", DType::float32, {B, c.tris.n_max, kTriangleFeatures}));
+      out.push_back(view("obs/mask", DType::uint8, {B, c.tris.n_max}));
+      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
+      break;
+    case ObsKind::raster:
+      out.push_back(view("obs/global", DType::float32, {B, 4, c.raster.G, c.raster.G}));
+      out.push_back(view("obs/local", DType::float32, {B, 4, c.raster.P, c.raster.P}));
+      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
+      break;
+  }
+  return out;
+}
+
+}  // namespace hexnav

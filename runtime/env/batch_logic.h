@@ -1,0 +1,92 @@
+#pragma once
+// One environment's share of a batch step and reset, over SoA arrays, for
+// every backend: the CPU backend calls these in a parallel loop, the CUDA
+// backend from one thread per environment.
+#include <cstdint>
+
+#include "core/hd.h"
+#include "env/map_view.h"
+#include "env/step_logic.h"
+
+namespace hexnav {
+
+// The batch state, structure of arrays; host or device pointers.
+struct EnvArrays {
+  // state
+  Vec2* position = nullptr;    // [B] world units
+  Vec2* goal = nullptr;        // [B] world units
+  int32_t* map_slot = nullptr; // [B] pool slot
+  int32_t* map_id = nullptr;   // [B] global map id of the slot
+  int32_t* step_count = nullptr;  // [B] steps taken this episode
+  uint32_t* episode = nullptr;    // [B] episodes started by this environment, minus one
+  float* difficulty = nullptr;    // [B] the episode's t
+  // step outputs
+  float* reward = nullptr;            // [B]
+  uint8_t* terminated = nullptr;      // [B] 0/1
+  uint8_t* truncated = nullptr;       // [B] 0/1
+  Vec2* final_position = nullptr;     // [B] pre-reset state where finished
+  Vec2* final_goal = nullptr;         // [B]
+  int32_t* final_map_id = nullptr;    // [B]
+};
+
+// The pool as resets see it.
+struct PoolView {
+  const MapView* maps = nullptr;       // [size]
+  const int32_t* map_ids = nullptr;    // [size]
+  int32_t size = 0;
+  const int32_t* unused_slots = nullptr;  // unbounded: slots no episode used yet, slot order
+  int32_t unused_head = 0;
+  int32_t unused_count = 0;
+};
+
+// Moves environment e by its action and writes its flags and reward; where
+// it finished, also the pre-reset final state. Returns whether it finished.
+// `blocked(slot, p, q)` is the backend's segment query on the map in a slot.
+template <class Blocked>
+HEXNAV_HD bool step_env(const EnvArrays& s, int32_t e, Vec2 action, const StepParams& sp, const Blocked& blocked) {
+  const int32_t slot = s.map_slot[e];
+  const int32_t count = s.step_count[e] + 1;
+  const StepOutcome o = step_one(s.position[e], s.goal[e], action, count, sp,
+                                 [&](Vec2 p, Vec2 q) { return blocked(slot, p, q); });
+  s.position[e] = o.position;
+  s.step_count[e] = count;
+  s.reward[e] = o.success ? 1.0f : 0.0f;
+  s.terminated[e] = o.terminated ? 1 : 0;
+  s.truncated[e] = o.truncated ? 1 : 0;
+  const bool done = o.terminated || o.truncated;
+  if (done) {
+    s.final_position[e] = o.position;
+    s.final_goal[e] = s.goal[e];
+    s.final_map_id[e] = s.map_id[e];
+  }
+  return done;
+}
+
+// Starts episode `episode` of environment e: difficulty, map, start and goal.
+// `reset_rank` is the reset's index among this call's resets in environment
+// order (it decides which unused pool map it takes).
+template <class Blocked>
+HEXNAV_HD void reset_env(const EnvArrays& s, int32_t e, uint32_t episode, int32_t reset_rank, const PoolView& pool,
+                         float curriculum_mean, const StepParams& sp, const Blocked& blocked) {
+  const RngStream rng{sp.seed, uint32_t(e)};
+  const float t = draw_difficulty(rng, episode, curriculum_mean, sp.fixed_difficulty);
+  const int32_t slot =
+      choose_map_slot(rng, episode, reset_rank, pool.unused_slots, pool.unused_head, pool.unused_count, pool.size);
+  const StartGoal sg = sample_start_goal(pool.maps[slot], rng, episode, t, sp,
+                                         [&](Vec2 p, Vec2 q) { return blocked(slot, p, q); });
+  s.position[e] = sg.start;
+  s.goal[e] = sg.goal;
+  s.map_slot[e] = slot;
+  s.map_id[e] = pool.map_ids[slot];
+  s.step_count[e] = 0;
+  s.episode[e] = episode;
+  s.difficulty[e] = t;
+}
+
+// Resets of one call that took an unused map.
+HEXNAV_HD int32_t fresh_resets(const PoolView& pool, int32_t resets) {
+  const int32_t left = pool.unused_count - pool.unused_head;
+  return resets < left ? resets : (left > 0 ? left : 0);
+}
+
+}  // namespace hexnav

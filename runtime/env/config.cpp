@@ -1,0 +1,71 @@
+#include "env/config.h"
+
+#include <cmath>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace hexnav {
+namespace {
+
+[[noreturn]] void reject(const std::string& what) { throw Error("invalid environment setting: " + what); }
+
+template <class T>
+std::string show(T v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+void require_positive(float v, const char* name) {
+  if (!(std::isfinite(v) && v > 0.0f)) reject(std::string(name) + " = " + show(v) + " must be a finite number > 0");
+}
+
+void require_at_least(int64_t v, int64_t lo, const char* name) {
+  if (v < lo) reject(std::string(name) + " = " + show(v) + " must be >= " + show(lo));
+}
+
+}  // namespace
+
+void validate_config(const EnvConfig& c) {
+  require_at_least(c.num_envs, 1, "num_envs");
+  require_at_least(c.num_threads, 0, "num_threads");
+  require_positive(c.task.alpha, "alpha");
+  require_positive(c.task.epsilon, "epsilon");
+  require_at_least(c.task.t_max, 1, "t_max");
+  require_at_least(c.reset.tries_per_level, 1, "tries_per_level");
+  if (!(c.reset.fixed_difficulty < 0.0f || (c.reset.fixed_difficulty >= 0.0f && c.reset.fixed_difficulty <= 1.0f))) {
+    reject("fixed_difficulty = " + show(c.reset.fixed_difficulty) + " must be in [0, 1] (or negative for the curriculum)");
+  }
+  require_positive(c.hex.s, "s");
+  require_at_least(c.hex.R, 0, "R");
+  require_at_least(c.hex.M, 1, "M");
+  require_at_least(c.hex.K_cell, 1, "K_cell");
+  if (c.hex.R > 64) reject("R = " + show(c.hex.R) + " must be <= 64");
+  require_positive(c.tris.s, "tris s");
+  require_at_least(c.tris.n_max, 1, "N_max");
+  require_at_least(c.raster.G, 1, "G");
+  require_at_least(c.raster.P, 1, "P");
+  require_positive(c.raster.rho, "rho");
+  require_at_least(c.raster.static_resolution, 2, "raster static_resolution");
+  if (c.generators.empty()) reject("the generator list is empty");
+  for (const std::string& g : c.generators) {
+    if (!is_generator(g)) {
+      std::string known;
+      for (const std::string& n : generator_names()) known += (known.empty() ? "" : ", ") + n;
+      reject("unknown generator \"" + g + "\" (known: " + known + ")");
+    }
+  }
+  require_at_least(c.budget.polygons, 1, "budget polygons");
+  require_at_least(c.budget.triangles_per_polygon, 1, "budget triangles per polygon");
+  require_at_least(c.bounded_seeds, 1, "bounded_seeds");
+  require_at_least(c.pool_size, 1, "pool_size");
+  require_at_least(c.refresh_steps, 1, "refresh_steps");
+  require_at_least(c.generator_threads, 0, "generator_threads");
+  if (c.regime == Regime::bounded &&
+      int64_t(c.bounded_seeds) * int64_t(c.generators.size()) > int64_t(1) << 30) {
+    reject("bounded pool of " + show(int64_t(c.bounded_seeds) * int64_t(c.generators.size())) + " maps is too large");
+  }
+}
+
+}  // namespace hexnav

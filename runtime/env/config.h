@@ -1,0 +1,79 @@
+#pragma once
+// Configuration of a batch of environments (DESIGN sections 2 and 3). Every
+// number here is a default, never a constant buried in the step code.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "maps/generators.h"
+
+namespace hexnav {
+
+enum class Backend { cpu, cuda };
+enum class Regime { bounded, unbounded };
+enum class ObsKind { none, hex, tris, raster };
+
+// Task constants.
+struct TaskConfig {
+  float alpha = 0.03f;    // step length per unit action, world units
+  float epsilon = 0.03f;  // goal radius, world units
+  int32_t t_max = 256;    // steps before truncation
+};
+
+// HEX observation (DESIGN section 3).
+struct HexConfig {
+  float s = 0.15f;       // hexagon circumradius, world units
+  int32_t R = 3;         // ring radius: cells with hex distance <= R exist
+  int32_t M = 24;        // occupied cells kept, nearest first
+  int32_t K_cell = 64;   // triangles kept per cell, largest first
+};
+
+// TRIS observation.
+struct TrisConfig {
+  int32_t n_max = 256;   // nearest obstacle triangles kept
+  float s = 0.15f;       // feature scale (as HEX's s)
+};
+
+// RASTER observation.
+struct RasterConfig {
+  int32_t G = 64;        // global map resolution
+  int32_t P = 48;        // local crop resolution
+  float rho = 0.3f;      // local crop half-width, world units
+  int32_t static_resolution = 256;  // per-map grid the local crop reads bilinearly
+};
+
+// Reset sampler and curriculum (DESIGN section 2).
+struct ResetConfig {
+  int32_t tries_per_level = 64;
+  float fixed_difficulty = -1.0f;  // < 0: the adaptive curriculum; in [0, 1]: every reset uses it
+};
+
+struct EnvConfig {
+  int32_t num_envs = 1;         // B
+  uint64_t seed = 0;
+  Backend backend = Backend::cpu;
+  int32_t num_threads = 0;      // CPU backend: 0 = all cores
+
+  TaskConfig task;
+  ResetConfig reset;
+  ObsKind obs = ObsKind::hex;
+  HexConfig hex;
+  TrisConfig tris;
+  RasterConfig raster;
+
+  // maps
+  std::vector<std::string> generators = {"forest", "ruins"};  // training generators
+  Budget budget;                      // default complex (64x256)
+  Regime regime = Regime::unbounded;
+  int32_t bounded_seeds = 1000;       // bounded: seeds [seed_base, seed_base + n) of each generator
+  uint64_t seed_base = 0;             // first map seed (ID-Unseen evaluation: 1000000)
+  int32_t pool_size = 4096;           // unbounded: maps resident at once
+  int32_t refresh_steps = 64;         // unbounded: used maps replaced every this many steps
+  int32_t generator_threads = 0;      // unbounded: host threads generating ahead, 0 = all cores
+};
+
+// Throws hexnav::Error naming the first impossible setting (M < 1, s <= 0,
+// K_cell < 1, R < 0, an empty or unknown generator list, ...).
+void validate_config(const EnvConfig& config);
+
+}  // namespace hexnav

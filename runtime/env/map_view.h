@@ -1,0 +1,95 @@
+#pragma once
+// A prepared map as step and observation code sees it: plain pointers into
+// host memory (CPU backend) or device memory (CUDA backend), so one
+// host-device function serves both.
+#include <cstdint>
+
+#include "core/grid.h"
+#include "core/hd.h"
+#include "core/predicates.h"
+#include "geom/polygon.h"
+
+namespace hexnav {
+
+struct MapView {
+  // obstacle triangles
+  const Triangle* triangles = nullptr;  // [T] CCW
+  const float* area = nullptr;          // [T] triangle_signed_area
+  const Vec2* centroid = nullptr;       // [T] triangle_centroid
+  int32_t num_triangles = 0;            // T
+
+  // uniform grid over D (core/grid.h): every cell a triangle's box overlaps
+  int32_t grid_cells = 0;                   // n
+  const int32_t* cell_start = nullptr;      // [n*n + 1]
+  const int32_t* cell_triangles = nullptr;  // triangle ids
+  // the same grid listing each triangle once, in the cell of its centroid
+  const int32_t* centroid_cell_start = nullptr;      // [n*n + 1]
+  const int32_t* centroid_cell_triangles = nullptr;  // [T] triangle ids
+
+  // free space
+  const Triangle* free_triangles = nullptr;  // [F]
+  const float* free_area_cdf = nullptr;      // [F], last = 1
+  int32_t num_free = 0;                      // F
+  // two points at the sampler's clearance, found when the map was prepared:
+  // the last resort of the reset sampler, so a reset never loops forever
+  Vec2 fallback_start, fallback_goal;
+};
+
+// The closed segment [p, q] leaves D or meets an obstacle triangle, decided
+// by the shared predicate over the triangles of the grid cells the segment's
+// bounding box covers (the CUDA path; the CPU path finds candidates with
+// Embree and decides with the same predicate).
+HEXNAV_HD bool segment_blocked_grid(const MapView& m, Vec2 p, Vec2 q) {
+  if (!segment_inside_domain(p, q)) return true;
+  const CellRange r = grid_cells_of_box(p.x < q.x ? p.x : q.x, p.y < q.y ? p.y : q.y,
+                                        p.x < q.x ? q.x : p.x, p.y < q.y ? q.y : p.y, m.grid_cells);
+  for (int32_t i = r.i0; i <= r.i1; ++i) {
+    for (int32_t j = r.j0; j <= r.j1; ++j) {
+      const int32_t cell = i * m.grid_cells + j;
+      for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
+        const Triangle& t = m.triangles[m.cell_triangles[k]];
+        if (segment_meets_triangle(p, q, t.a, t.b, t.c)) return true;
+      }
+    }
+  }
+  return false;
+}
+
+// Squared distance from p to the closed segment [a, b], in double.
+HEXNAV_HD double point_segment_distance2(Vec2 p, Vec2 a, Vec2 b) {
+  const double abx = double(b.x) - double(a.x), aby = double(b.y) - double(a.y);
+  const double apx = double(p.x) - double(a.x), apy = double(p.y) - double(a.y);
+  const double len2 = abx * abx + aby * aby;
+  double t = len2 > 0 ? (apx * abx + apy * aby) / len2 : 0.0;
+  t = t < 0 ? 0 : (t > 1 ? 1 : t);
+  const double dx = apx - t * abx, dy = apy - t * aby;
+  return dx * dx + dy * dy;
+}
+
+// p is at distance >= clearance from the border of D and from every obstacle
+// triangle (and inside none).
+HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
+  if (!(p.x >= clearance && p.x <= 1.0f - clearance && p.y >= clearance &&
+        p.y <= 1.0f - clearance)) {
+    return false;
+  }
+  const double c2 = double(clearance) * double(clearance);
+  const CellRange r =
+      grid_cells_of_box(p.x - clearance, p.y - clearance, p.x + clearance, p.y + clearance, m.grid_cells);
+  for (int32_t i = r.i0; i <= r.i1; ++i) {
+    for (int32_t j = r.j0; j <= r.j1; ++j) {
+      const int32_t cell = i * m.grid_cells + j;
+      for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
+        const Triangle& t = m.triangles[m.cell_triangles[k]];
+        if (point_in_triangle(p, t.a, t.b, t.c)) return false;
+        if (point_segment_distance2(p, t.a, t.b) < c2 || point_segment_distance2(p, t.b, t.c) < c2 ||
+            point_segment_distance2(p, t.c, t.a) < c2) {
+          return false;
+        }
+      }
+    }
+  }
+  return true;
+}
+
+}  // namespace hexnav

@@ -1,0 +1,186 @@
+#pragma once
+// The step, reset and curriculum rules of DESIGN section 2, written once for
+// every backend. Only correctly rounded float operations (+ - * / sqrt,
+// comparisons), no transcendental functions, so both backends produce the
+// same episodes bit for bit (DESIGN section 7).
+#include <cstdint>
+
+#include "core/hd.h"
+#include "core/hex.h"
+#include "core/predicates.h"
+#include "core/rng.h"
+#include "core/sampling.h"
+#include "env/map_view.h"
+
+namespace hexnav {
+
+// ---------------------------------------------------------------- scalars
+
+HEXNAV_HD float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
+HEXNAV_HD float lerpf(float a, float b, float t) { return a + (b - a) * t; }
+
+// b^n by repeated squaring (no powf: DESIGN section 7).
+HEXNAV_HD float pow_by_squaring(float b, uint32_t n) {
+  float result = 1.0f;
+  while (n) {
+    if (n & 1u) result *= b;
+    b *= b;
+    n >>= 1;
+  }
+  return result;
+}
+
+// Constants of the task a step needs, copied by value into kernels.
+struct StepParams {
+  float alpha = 0.03f;
+  float epsilon = 0.03f;
+  int32_t t_max = 256;
+  float clearance = 0.0075f;      // alpha / 4: reset sampler clearance
+  int32_t tries_per_level = 64;
+  float fixed_difficulty = -1.0f; // < 0: the curriculum draws t
+  uint64_t seed = 0;
+};
+
+// ------------------------------------------------------------- curriculum
+
+// Batch-aware adaptive curriculum: ema starts at 0.7, mean at 0.
+struct Curriculum {
+  float ema = 0.7f;
+  float mean = 0.0f;
+};
+
+// After a step in which n >= 1 episodes finished, k of them successes.
+HEXNAV_HD Curriculum curriculum_update(Curriculum c, int32_t n, int32_t k) {
+  if (n < 1) return c;
+  const float w = 1.0f - pow_by_squaring(0.99f, uint32_t(n));
+  c.ema = c.ema + w * (float(k) / float(n) - c.ema);
+  c.mean = clampf(c.mean + 0.05f * w * (c.ema - 0.7f), 0.0f, 1.0f);
+  return c;
+}
+
+// A reset's difficulty: t = clip(mean + 0.1 z, 0, 1), z a unit-variance
+// Irwin-Hall draw; with probability 0.05 each, t = 0 or t = 1.
+HEXNAV_HD float draw_difficulty(const RngStream& rng, uint32_t episode, float curriculum_mean,
+                                float fixed_difficulty) {
+  if (fixed_difficulty >= 0.0f) return fixed_difficulty;
+  const RngWords w = rng.draw(RngPurpose::reset_difficulty, episode, 0);
+  const RngWords coin = rng.draw(RngPurpose::reset_difficulty, episode, 1);
+  const float u = uniform01(coin.w[0]);
+  if (u < 0.05f) return 0.0f;
+  if (u < 0.10f) return 1.0f;
+  const float z = (((uniform01(w.w[0]) + uniform01(w.w[1])) + uniform01(w.w[2])) + uniform01(w.w[3]) - 2.0f) *
+                  kSqrt3;
+  return clampf(curriculum_mean + 0.1f * z, 0.0f, 1.0f);
+}
+
+// ----------------------------------------------------------- map choice
+
+// The map slot of a reset. `reset_rank` is this reset's index among the
+// resets of the step, counting in environment order. Unbounded regime: the
+// next map of the pool no episode has used yet, while any is left
+// (`unused_slots[unused_head + reset_rank]`); otherwise, and always in the
+// bounded regime (unused_count = 0), a uniform draw over the pool.
+HEXNAV_HD int32_t choose_map_slot(const RngStream& rng, uint32_t episode, int32_t reset_rank,
+                                  const int32_t* unused_slots, int32_t unused_head,
+                                  int32_t unused_count, int32_t pool_size) {
+  if (unused_head + reset_rank < unused_count) return unused_slots[unused_head + reset_rank];
+  const RngWords w = rng.draw(RngPurpose::reset_map, episode, 0);
+  return int32_t(uniform_below(w.w[0], uint32_t(pool_size)));
+}
+
+// ---------------------------------------------------------- start and goal
+
+// A uniform point of free space from one draw.
+HEXNAV_HD Vec2 sample_free_point(const MapView& m, const RngWords& w) {
+  const int32_t t = pick_by_cdf(m.free_area_cdf, m.num_free, uniform01(w.w[0]));
+  const Triangle& f = m.free_triangles[t];
+  return point_in_triangle_at(f.a, f.b, f.c, uniform01(w.w[1]), uniform01(w.w[2]));
+}
+
+HEXNAV_HD float distance_to_border(Vec2 p) {
+  const float a = p.x < 1.0f - p.x ? p.x : 1.0f - p.x;
+  const float b = p.y < 1.0f - p.y ? p.y : 1.0f - p.y;
+  return a < b ? a : b;
+}
+
+struct StartGoal {
+  Vec2 start, goal;
+};
+
+// The reset sampler by difficulty t (DESIGN section 2). Rejection sampling,
+// `tries_per_level` tries per level; level 0 keeps every constraint, then
+// line of sight, periphery, the band's upper and then lower bound are
+// dropped in turn. Clearance is never dropped, nor start != goal (the ego
+// frame needs |g - x| > 0). When every level runs out, the map's fallback
+// pair is used. `blocked(p, q)` is the backend's segment query.
+template <class Blocked>
+HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, float t,
+                                      const StepParams& sp, const Blocked& blocked) {
+  const float d_lo = lerpf(0.05f, 0.35f, t), d_hi = lerpf(0.20f, 1.20f, t);
+  const RngWords coins = rng.draw(RngPurpose::reset_constraint, episode, 0);
+  const bool want_no_sight = uniform01(coins.w[0]) < 0.5f * t;
+  const bool want_periphery = uniform01(coins.w[1]) < 0.25f * t;
+  uint32_t attempt = 0;
+  for (int32_t level = 0; level < 5; ++level) {
+    const bool no_sight = want_no_sight && level < 1;
+    const bool periphery = want_periphery && level < 2;
+    const bool upper = level < 3, lower = level < 4;
+    for (int32_t i = 0; i < sp.tries_per_level; ++i, ++attempt) {
+      const Vec2 s = sample_free_point(m, rng.draw(RngPurpose::reset_start, episode, attempt));
+      const Vec2 g = sample_free_point(m, rng.draw(RngPurpose::reset_goal, episode, attempt));
+      if (s == g) continue;
+      if (periphery && !(distance_to_border(s) <= 0.15f)) continue;
+      const float dx = g.x - s.x, dy = g.y - s.y;
+      const float d = sqrtf(dx * dx + dy * dy);
+      if (upper && !(d <= d_hi)) continue;
+      if (lower && !(d >= d_lo)) continue;
+      if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) continue;
+      if (no_sight && !blocked(s, g)) continue;
+      return {s, g};
+    }
+  }
+  return {m.fallback_start, m.fallback_goal};
+}
+
+// ------------------------------------------------------------------ step
+
+// The ego frame at agent x toward goal g; requires g != x.
+HEXNAV_HD EgoFrame ego_frame_of(Vec2 x, Vec2 g, float* length = nullptr) {
+  const float dx = g.x - x.x, dy = g.y - x.y;
+  const float L = sqrtf(dx * dx + dy * dy);
+  if (length) *length = L;
+  return {x, dx / L, dy / L};
+}
+
+struct StepOutcome {
+  Vec2 position;     // after the move (unchanged when blocked)
+  bool success;      // reward 1
+  bool terminated;   // success or collision
+  bool truncated;    // step count reached t_max without termination
+};
+
+// One environment's step. `action` is in the ego frame, already checked to
+// be finite; it is clipped to [-1, 1]^2 here. `step_count` is the count
+// after this step.
+template <class Blocked>
+HEXNAV_HD StepOutcome step_one(Vec2 x, Vec2 g, Vec2 action, int32_t step_count, const StepParams& sp,
+                               const Blocked& blocked) {
+  const EgoFrame f = ego_frame_of(x, g);
+  const Vec2 a{clampf(action.x, -1.0f, 1.0f), clampf(action.y, -1.0f, 1.0f)};
+  const Vec2 aw = rotate_from_ego(f, a);
+  const Vec2 proposal{x.x + sp.alpha * aw.x, x.y + sp.alpha * aw.y};
+  StepOutcome out;
+  const bool collided = blocked(x, proposal);
+  out.position = collided ? x : proposal;
+  bool success = false;
+  if (!collided) {
+    const float dx = proposal.x - g.x, dy = proposal.y - g.y;
+    success = sqrtf(dx * dx + dy * dy) < sp.epsilon;
+  }
+  out.success = success;
+  out.terminated = collided || success;
+  out.truncated = !out.terminated && step_count >= sp.t_max;
+  return out;
+}
+
+}  // namespace hexnav
