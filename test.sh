@@ -4,7 +4,7 @@
 # AddressSanitizer + UndefinedBehaviorSanitizer, and the Python tests.
 set -euo pipefail
 cd "$(dirname "$0")"
-scripts/setup.sh
+./setup.sh
 
 if [[ -x /usr/local/cuda/bin/nvcc ]]; then export PATH="/usr/local/cuda/bin:$PATH"; fi
 jobs=${HEXNAV_JOBS:-$(nproc)}

@@ -32,3 +32,9 @@ add_library(hexnav_random123 INTERFACE)
 target_include_directories(hexnav_random123 SYSTEM INTERFACE ${HEXNAV_RANDOM123_DIR})
 add_library(hexnav_stb INTERFACE)
 target_include_directories(hexnav_stb SYSTEM INTERFACE ${HEXNAV_STB_DIR})
+
+if(HEXNAV_TORCH)
+  # Debian's LibTorch 1.13 (CPU) in CI; on a GPU machine point CMAKE_PREFIX_PATH
+  # at torch.utils.cmake_prefix_path for PyTorch's LibTorch (CUDA).
+  hexnav_require_package(Torch "libtorch-dev (or PyTorch's LibTorch via CMAKE_PREFIX_PATH)")
+endif()

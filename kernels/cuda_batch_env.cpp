@@ -176,7 +176,10 @@ class CudaBatchEnv final : public BatchEnv {
   }
 
   void step(const float* d_actions) override {
-    throw_pending_error(/*wait=*/false);
+    cudaStreamCaptureStatus capture = cudaStreamCaptureStatusNone;
+    HEXNAV_CUDA_CHECK(cudaStreamIsCapturing(m_stream, &capture));
+    // while a graph is captured the flag cannot be read; replays report at synchronize()
+    if (capture == cudaStreamCaptureStatusNone) throw_pending_error(/*wait=*/false);
     if (!d_actions) throw Error("step: actions is a null pointer");
     cudaPointerAttributes attributes;
     HEXNAV_CUDA_CHECK(cudaPointerGetAttributes(&attributes, d_actions));
@@ -189,7 +192,7 @@ class CudaBatchEnv final : public BatchEnv {
         cudaMemcpyAsync(m_h_bad_action, m_st.bad_action, sizeof(int32_t), cudaMemcpyDeviceToHost, m_stream));
     HEXNAV_CUDA_CHECK(cudaEventRecord(m_flag_event, m_stream));
     ++m_step_calls;
-    if (m_config.regime == Regime::unbounded && m_step_calls % m_config.refresh_steps == 0) refresh();
+    if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) refresh();
     if (m_config.obs != ObsKind::none) observe();
   }
 
@@ -249,7 +252,7 @@ class CudaBatchEnv final : public BatchEnv {
     return s;
   }
 
-  cudaStream_t stream() const { return m_stream; }
+  void* native_stream() const override { return m_stream; }
 
  private:
   const DeviceMapBank& bank() const { return *m_banks[m_front]; }

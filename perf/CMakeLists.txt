@@ -1,1 +1,8 @@
-# Benchmarks are added with the environments they measure.
+# Benchmarks: they print their figures beside the bounds (not tests).
+add_executable(hexnav_bench bench_env.cpp)
+target_link_libraries(hexnav_bench PRIVATE hexnav_flags hexnav_runtime hexnav_maps CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
+if(HEXNAV_CUDA)
+  target_link_libraries(hexnav_bench PRIVATE hexnav_kernels CUDA::cudart)
+  target_compile_definitions(hexnav_bench PRIVATE HEXNAV_WITH_CUDA)
+endif()

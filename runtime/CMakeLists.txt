@@ -14,3 +14,46 @@ target_link_libraries(hexnav_geom PUBLIC hexnav_core PRIVATE hexnav_flags GEOS::
 file(GLOB hexnav_maps_sources CONFIGURE_DEPENDS maps/*.cpp)
 add_library(hexnav_maps STATIC ${hexnav_maps_sources})
 target_link_libraries(hexnav_maps PUBLIC hexnav_geom PRIVATE hexnav_flags nlohmann_json::nlohmann_json)
+
+# render: a small software rasteriser for map pictures, PNG through stb_image_write.
+file(GLOB hexnav_render_sources CONFIGURE_DEPENDS render/*.cpp)
+add_library(hexnav_render STATIC ${hexnav_render_sources})
+target_link_libraries(hexnav_render PUBLIC hexnav_maps PRIVATE hexnav_flags hexnav_stb)
+
+# cpu: the CPU backend, with its collision queries (Embree 3 finds candidates,
+# the shared predicate decides). Embree stays private to this library.
+file(GLOB hexnav_cpu_sources CONFIGURE_DEPENDS cpu/*.cpp)
+add_library(hexnav_cpu STATIC ${hexnav_cpu_sources})
+target_link_libraries(hexnav_cpu PUBLIC hexnav_env hexnav_obs PRIVATE hexnav_flags embree)
+
+# obs: the CPU observation builders (HEX, TRIS, RASTER). -fno-trapping-math
+# lets GCC if-convert the SoA loops (hex rounding, clamps, markers) and
+# -fno-math-errno makes sqrtf one instruction, so they vectorise; neither
+# changes a rounded value (perf/VECTORIZATION.md). -fvect-cost-model=dynamic:
+# vectorise at RelWithDebInfo's -O2 too.
+file(GLOB hexnav_obs_sources CONFIGURE_DEPENDS obs/*.cpp)
+add_library(hexnav_obs STATIC ${hexnav_obs_sources})
+target_link_libraries(hexnav_obs PUBLIC hexnav_maps PRIVATE hexnav_flags)
+target_compile_options(hexnav_obs PRIVATE
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-trapping-math -fno-math-errno -ftree-vectorize -fvect-cost-model=dynamic>)
+
+# env: the batch-environment interface, configuration and the map pool.
+find_package(OpenMP REQUIRED)
+file(GLOB hexnav_env_sources CONFIGURE_DEPENDS env/*.cpp)
+add_library(hexnav_env STATIC ${hexnav_env_sources})
+target_link_libraries(hexnav_env PUBLIC hexnav_maps OpenMP::OpenMP_CXX PRIVATE hexnav_flags)
+
+# runtime: make_batch_env, which picks the CPU or the CUDA backend at run time.
+add_library(hexnav_runtime STATIC backend/make_batch_env.cpp)
+target_link_libraries(hexnav_runtime PUBLIC hexnav_cpu hexnav_env PRIVATE hexnav_flags)
+if(HEXNAV_CUDA)
+  target_link_libraries(hexnav_runtime PUBLIC hexnav_kernels)
+  target_compile_definitions(hexnav_runtime PRIVATE HEXNAV_WITH_CUDA)
+endif()
+
+# torch: zero-copy LibTorch views of the backends' buffers. The only library
+# outside the learner that sees LibTorch headers.
+if(HEXNAV_TORCH)
+  add_library(hexnav_torch STATIC tensors/torch_tensors.cpp)
+  target_link_libraries(hexnav_torch PUBLIC hexnav_env torch PRIVATE hexnav_flags)
+endif()

@@ -3,10 +3,43 @@ file(GLOB hexnav_test_sources CONFIGURE_DEPENDS test_*.cpp)
 add_executable(hexnav_tests main.cpp ${hexnav_test_sources})
 target_link_libraries(hexnav_tests PRIVATE hexnav_flags hexnav_maps GEOS::geos_c Catch2::Catch2
                       nlohmann_json::nlohmann_json)
-target_compile_definitions(hexnav_tests PRIVATE HEXNAV_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(hexnav_tests PRIVATE hexnav_cpu)
+target_link_libraries(hexnav_tests PRIVATE hexnav_obs)
+target_link_libraries(hexnav_tests PRIVATE hexnav_runtime)
+target_compile_definitions(hexnav_tests PRIVATE HEXNAV_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}"
+                           HEXNAV_TRAJECTORY_HASHES="$<TARGET_FILE:hexnav_trajectory_hashes>")
+
+# Rolls out a seeded batch and prints per-environment hashes: the determinism
+# test runs it in separate processes with 1 thread and with all threads.
+add_executable(hexnav_trajectory_hashes trajectory_hashes.cpp)
+target_link_libraries(hexnav_trajectory_hashes PRIVATE hexnav_flags hexnav_runtime)
+add_dependencies(hexnav_tests hexnav_trajectory_hashes)
+
+# The command-line tests (test_cli_*.cpp) run the built hexnav program.
+target_compile_definitions(hexnav_tests PRIVATE HEXNAV_CLI="$<TARGET_FILE:hexnav>")
+add_dependencies(hexnav_tests hexnav)
+
+list(APPEND CMAKE_MODULE_PATH ${Catch2_DIR})
 include(Catch)
 catch_discover_tests(hexnav_tests)
 
 if(HEXNAV_FUZZ)
   add_subdirectory(fuzz)
+endif()
+
+# LibTorch zero-copy tests: their own executable, so that no other test file
+# pays for LibTorch's headers.
+if(HEXNAV_TORCH)
+  add_executable(hexnav_torch_tests torch/test_torch_tensors.cpp)
+  target_link_libraries(hexnav_torch_tests PRIVATE hexnav_flags hexnav_torch hexnav_runtime Catch2::Catch2)
+  catch_discover_tests(hexnav_torch_tests)
+endif()
+
+# GPU tests: built wherever CUDA compiles, skipped cleanly where no device answers.
+if(HEXNAV_CUDA)
+  file(GLOB hexnav_gpu_test_sources CONFIGURE_DEPENDS gpu/test_*.cpp)
+  add_executable(hexnav_gpu_tests gpu/gpu_main.cpp ${hexnav_gpu_test_sources})
+  target_include_directories(hexnav_gpu_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(hexnav_gpu_tests PRIVATE hexnav_flags hexnav_runtime hexnav_kernels Catch2::Catch2 CUDA::cudart)
+  catch_discover_tests(hexnav_gpu_tests)
 endif()

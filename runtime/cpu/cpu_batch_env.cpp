@@ -122,7 +122,7 @@ class CpuBatchEnv final : public BatchEnv {
 
     reset_finished(/*first=*/false);
     ++m_step_calls;
-    if (m_config.regime == Regime::unbounded && m_step_calls % m_config.refresh_steps == 0) {
+    if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) {
       attach_slots(m_pool.refresh());
     }
     if (m_config.obs != ObsKind::none) observe();

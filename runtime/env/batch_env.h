@@ -55,6 +55,11 @@ class BatchEnv {
   // reported (CUDA: a non-finite action; CPU: nothing is ever pending).
   virtual void synchronize() {}
 
+  // The CUDA stream (a cudaStream_t) the backend queues its work on, for
+  // callers that order their own work after a step or capture steps in a
+  // CUDA graph; nullptr for the CPU backend.
+  virtual void* native_stream() const { return nullptr; }
+
   // Every buffer the backend owns: "state/position" [B,2], "state/goal" [B,2],
   // "state/map_slot" [B] int32, "state/map_id" [B] int32 (global map id),
   // "state/step_count" [B] int32, "state/episode" [B] uint32,

@@ -48,6 +48,10 @@ void validate_config(const EnvConfig& c) {
   require_at_least(c.raster.P, 1, "P");
   require_positive(c.raster.rho, "rho");
   require_at_least(c.raster.static_resolution, 2, "raster static_resolution");
+  for (size_t i = 0; i < c.maps.size(); ++i) {
+    if (!c.maps[i]) reject("maps[" + show(i) + "] is null");
+  }
+  if (!c.maps.empty()) return;  // the generator settings below are ignored
   if (c.generators.empty()) reject("the generator list is empty");
   for (const std::string& g : c.generators) {
     if (!is_generator(g)) {

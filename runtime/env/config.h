@@ -2,6 +2,7 @@
 // Configuration of a batch of environments (DESIGN sections 2 and 3). Every
 // number here is a default, never a constant buried in the step code.
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,10 @@ struct EnvConfig {
   int32_t pool_size = 4096;           // unbounded: maps resident at once
   int32_t refresh_steps = 64;         // unbounded: used maps replaced every this many steps
   int32_t generator_threads = 0;      // unbounded: host threads generating ahead, 0 = all cores
+  // Explicit maps (e.g. loaded from files): when non-empty the pool is
+  // exactly these maps, in this order (map id = index), drawn from as in the
+  // bounded regime; generators, regime and seeds are then ignored.
+  std::vector<std::shared_ptr<const Map>> maps;
 };
 
 // Throws hexnav::Error naming the first impossible setting (M < 1, s <= 0,

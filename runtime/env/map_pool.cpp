@@ -31,6 +31,15 @@ std::string stream_generator(const EnvConfig& config, int64_t n) {
 
 MapPool::MapPool(const EnvConfig& config) : m_config(config), m_start_time(now_seconds()) {
   const int32_t threads = thread_count(config.generator_threads);
+  if (!config.maps.empty()) {
+    m_slots.resize(config.maps.size());
+    for (size_t i = 0; i < config.maps.size(); ++i) {
+      m_slots[i].map = std::make_shared<const PreparedMap>(prepare_map(*config.maps[i]));
+      m_slots[i].id = int32_t(i);
+    }
+    m_config.regime = Regime::bounded;
+    return;
+  }
   if (config.regime == Regime::bounded) {
     const int32_t G = int32_t(config.generators.size()), N = config.bounded_seeds;
     m_slots.resize(size_t(G) * size_t(N));
@@ -157,7 +166,7 @@ void MapPool::mark_used(const std::vector<uint8_t>& used) {
 void MapPool::mark_all_unused() {
   for (Slot& s : m_slots) s.used = false;
   if (m_config.regime == Regime::unbounded) {
-    rebuild_unused();
+    rebuild_unused();  // every slot
   } else {
     m_unused.clear();
     m_unused_head = 0;

@@ -27,6 +27,8 @@ class MapPool {
   MapPool& operator=(const MapPool&) = delete;
 
   int32_t size() const { return int32_t(m_slots.size()); }
+  // Whether the pool is fed by the stream (the unbounded regime, no explicit maps).
+  bool streaming() const { return m_config.regime == Regime::unbounded; }
   const PreparedMap& map(int32_t slot) const { return *m_slots[slot].map; }
   // Global map id: bounded, g * bounded_seeds + i; unbounded, the stream index n.
   int32_t map_id(int32_t slot) const { return m_slots[slot].id; }

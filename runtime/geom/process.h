@@ -41,4 +41,15 @@ ProcessedGeometry process_obstacles(const std::vector<Polygon>& obstacles, const
 // Area of a ring by the shoelace formula (positive when counter-clockwise).
 double ring_signed_area(const Ring& ring);
 
+// True iff some part of positive area (more than kMinClearArea) of D's free
+// space lies at distance >= `clearance` from every obstacle and from the
+// border of D. Tries the incentres of the largest free triangles first; when
+// none has the clearance, decides with GEOS: the square [c, 1-c]^2 minus the
+// obstacles buffered by c (circular arcs as 16 segments per quarter circle,
+// whose chords make it lenient by up to 0.12% of c near convex corners).
+bool free_space_has_clearance(const ProcessedGeometry& geometry, double clearance);
+// Area below which the region left at clearance counts as empty (a square of
+// side 1e-6): GEOS's overlay can leave slivers of rounding noise.
+constexpr double kMinClearArea = 1e-12;
+
 }  // namespace hexnav

@@ -1,0 +1,39 @@
+"""hexnav: thousands of 2D goal-conditioned navigation environments at once.
+
+Maps (``load_map``, ``generate_map``, ``make_map``, ``parse_map``), single
+observations (``observe``) and the batch environment: ``VectorEnv`` follows
+Gymnasium's vector API; ``_BatchEnv`` is the low-level C++ object it wraps,
+whose buffers (``_BatchEnv.buffers()``) are views of the simulator's own
+memory (NumPy arrays on the CPU backend, PyTorch CUDA tensors on CUDA).
+
+Every rejected input raises ``hexnav.Error`` (a ``ValueError``) whose message
+names the value, where it came from and the rule it broke.
+"""
+
+from ._hexnav import (
+    Error,
+    Map,
+    _BatchEnv,
+    cuda_available,
+    generate_map,
+    generator_names,
+    load_map,
+    make_map,
+    observe,
+    parse_map,
+)
+from ._hexnav import __version__
+from .vector_env import VectorEnv
+
+__all__ = [
+    "Error",
+    "Map",
+    "VectorEnv",
+    "cuda_available",
+    "generate_map",
+    "generator_names",
+    "load_map",
+    "make_map",
+    "observe",
+    "parse_map",
+]

@@ -1,0 +1,277 @@
+"""Gymnasium's vector API over hexnav's batch environment (DESIGN section 4).
+
+``VectorEnv`` steps ``num_envs`` environments in one call of the C++ backend
+and hands back the backend's own buffers: the observation dict, reward,
+terminated and truncated are views of the simulator's memory, not copies.
+They are the same objects after every call and are overwritten by the next
+``step`` or ``reset``: copy what you keep (a replay buffer, a trajectory).
+
+Autoreset is same-step (``metadata["autoreset_mode"]``): an environment
+that terminates or truncates is reset inside the same ``step``, and the
+observation returned for it is already the first of its next episode. The
+pre-reset final state of the environments that finished is in
+``info["final_state"]``::
+
+    {"position": [n, 2], "goal": [n, 2], "map_id": [n], "env_index": [n]}
+
+(n = the number of environments that finished on this step, possibly 0).
+Constructed with ``final_obs=True``, ``info["final_obs"]`` also holds the
+observation of those final states (a dict like the observation, with a
+leading n). It is computed on the host by ``hexnav.observe`` from the final
+state, on the map behind ``map_id`` (``_BatchEnv.map_of``: explicit maps as
+given, generated maps regenerated from generator and seed, a few cached),
+with the environment's observation settings: the same formulas the backends
+use, at the cost of a map generation for every map not in the cache. Off by
+default, since a learner can bootstrap from the final state alone.
+
+On the CUDA backend the arrays are PyTorch CUDA tensors (DLPack, no copy;
+PyTorch is imported only then), actions may be a float32 CUDA tensor, a
+float32 NumPy array or a list (both uploaded), and ``step`` waits for the
+device before and after the backend's step, so the tensors it returns are
+ready on any stream and a non-finite action is raised by the step that got
+it. (``_BatchEnv.step(actions, sync=False)`` with ``_BatchEnv.cuda_stream``
+is the way to step without host waits.) The spaces describe one
+environment's arrays as NumPy spaces; on the CPU backend the arrays are
+read-only NumPy views.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from ._hexnav import Error, _BatchEnv, observe
+
+try:  # Gymnasium >= 1.1
+    from gymnasium.vector import AutoresetMode
+
+    _SAME_STEP: Any = AutoresetMode.SAME_STEP
+except ImportError:  # pragma: no cover - older Gymnasium
+    _SAME_STEP = "same-step"
+
+# Observation arrays with a known range (the raster channels are clipped to
+# [-1, 1]: occupancy, signed distance, agent, goal); other float arrays are
+# unbounded, masks are 0/1 uint8.
+_RANGES = {"global": (-1.0, 1.0), "local": (-1.0, 1.0)}
+
+# Settings of the observation builders, forwarded to hexnav.observe for final_obs.
+_OBS_SETTINGS = ("s", "R", "M", "K_cell", "n_max", "G", "P", "rho", "static_resolution", "epsilon")
+
+_MAP_CACHE_SIZE = 64
+
+
+def _numpy_dtype(array: Any) -> np.dtype:
+    if isinstance(array, np.ndarray):
+        return array.dtype
+    return np.dtype(str(array.dtype).replace("torch.", ""))  # a torch tensor
+
+
+def _space_for(name: str, shape: tuple[int, ...], dtype: np.dtype) -> spaces.Space:
+    if dtype == np.uint8:
+        return spaces.Box(0, 1, shape, np.uint8)
+    low, high = _RANGES.get(name, (-np.inf, np.inf))
+    return spaces.Box(low, high, shape, np.float32)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+class VectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` hexnav environments behind Gymnasium's vector API.
+
+    Args:
+        num_envs: the batch size B.
+        device: "cpu", "cuda", or None for cuda where a CUDA device answers.
+        obs: "hex", "tris", "raster" or "none" (DESIGN section 3).
+        generators: the training generator families.
+        regime: "unbounded" (a refreshed pool fed by a stream of seeds) or
+            "bounded" (seeds [seed_base, seed_base + bounded_seeds) of each generator).
+        seed: the episodes' seed, used by every ``reset()`` that names none.
+        final_obs: also compute ``info["final_obs"]`` (see the module docstring).
+        **kwargs: any other setting of ``hexnav._BatchEnv`` (budget, t_max,
+            alpha, epsilon, s, R, M, K_cell, n_max, G, P, rho, pool_size,
+            refresh_steps, bounded_seeds, seed_base, num_threads,
+            generator_threads, fixed_difficulty, maps, ...).
+
+    Raises:
+        hexnav.Error: an unknown setting or an impossible value.
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": _SAME_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int,
+        device: str | None = None,
+        obs: str = "hex",
+        generators: list[str] = ["forest", "ruins"],  # noqa: B006 - read, never modified
+        regime: str = "unbounded",
+        seed: int = 0,
+        final_obs: bool = False,
+        **kwargs: Any,
+    ) -> None:
+        self._env: _BatchEnv | None = _BatchEnv(
+            num_envs=num_envs, device=device, obs=obs, generators=generators, regime=regime, seed=seed, **kwargs
+        )
+        self.metadata = dict(type(self).metadata)
+        self.config = self._env.config()
+        self.num_envs = self._env.num_envs
+        self.device = self.config["device"]
+        self._seed = self.config["seed"]
+        self._want_final_obs = bool(final_obs)
+        self._maps: OrderedDict[int, Any] = OrderedDict()
+
+        b = self._env.buffers()
+        self._torch = None
+        if self.device == "cuda":
+            import torch  # only the CUDA backend needs PyTorch
+
+            self._torch = torch
+            self._torch_device = b["reward"].device
+            self._obs = {name[4:]: a for name, a in b.items() if name.startswith("obs/")}
+            self._reward = b["reward"]
+            self._terminated = b["terminated"].view(torch.bool)
+            self._truncated = b["truncated"].view(torch.bool)
+        else:
+            # read-only views: the simulator owns this memory
+            self._obs = {name[4:]: _read_only(a) for name, a in b.items() if name.startswith("obs/")}
+            self._reward = _read_only(b["reward"])
+            self._terminated = _read_only(b["terminated"].view(np.bool_))
+            self._truncated = _read_only(b["truncated"].view(np.bool_))
+        self._done_u8 = (b["terminated"], b["truncated"])
+        self._final = (b["final/position"], b["final/goal"], b["final/map_id"])
+
+        self.single_observation_space = spaces.Dict(
+            {k: _space_for(k, tuple(a.shape[1:]), _numpy_dtype(a)) for k, a in self._obs.items()}
+        )
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    # ------------------------------------------------------------ Gymnasium API
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Resets every environment: with ``seed``, else the constructor's seed.
+
+        Returns the observation (the library's buffers) and an empty info.
+        """
+        env = self._live()
+        if options:
+            raise Error(f"reset: options are not supported (got {sorted(options)})")
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise Error(f"reset: seed = {seed!r} must be one integer for the whole batch (or None)")
+        env.reset(self._seed if seed is None else int(seed))
+        super().reset(seed=None if seed is None else int(seed))
+        return self._obs, {}
+
+    def step(self, actions: Any) -> tuple[dict[str, Any], Any, Any, Any, dict[str, Any]]:
+        """Steps every environment; ``actions`` is float32 [num_envs, 2], ego frame.
+
+        Raises hexnav.Error, changing no state, for a wrong shape, dtype or
+        device and for a NaN or infinite action; values outside [-1, 1] are clipped.
+        """
+        env = self._live()
+        env.step(self._as_actions(actions))
+        final_state = self._final_state()
+        info: dict[str, Any] = {"final_state": final_state}
+        if self._want_final_obs:
+            info["final_obs"] = self._final_observation(final_state)
+        return self._obs, self._reward, self._terminated, self._truncated, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        # Arrays already handed out keep the backend alive until they go.
+        self._env = None
+        self._maps.clear()
+
+    # ------------------------------------------------------------ hexnav extras
+
+    @property
+    def batch_env(self) -> _BatchEnv:
+        """The underlying hexnav._BatchEnv."""
+        return self._live()
+
+    def curriculum(self) -> dict[str, float]:
+        """The adaptive curriculum: {'ema': ..., 'mean': ...}."""
+        return self._live().curriculum()
+
+    def stats(self) -> dict[str, Any]:
+        """Counters since the last reset, fresh-map fraction and maps per second."""
+        return self._live().stats()
+
+    # ------------------------------------------------------------ internals
+
+    def _live(self) -> _BatchEnv:
+        if self._env is None:
+            raise Error("this hexnav.VectorEnv is closed")
+        return self._env
+
+    def _as_actions(self, actions: Any) -> Any:
+        if self._torch is None:
+            if isinstance(actions, np.ndarray) or hasattr(actions, "__dlpack__"):
+                return actions  # checked, never converted, by the backend
+            return np.asarray(actions, dtype=np.float32)  # lists and tuples
+        if isinstance(actions, np.ndarray) and actions.dtype == np.float32:
+            return self._torch.from_numpy(np.ascontiguousarray(actions)).to(self._torch_device)
+        if isinstance(actions, (list, tuple)):
+            return self._torch.tensor(actions, dtype=self._torch.float32, device=self._torch_device)
+        return actions  # checked, never converted, by the backend
+
+    def _final_state(self) -> dict[str, Any]:
+        terminated, truncated = self._done_u8
+        position, goal, map_id = self._final
+        if self._torch is None:
+            done = np.flatnonzero(terminated | truncated)
+        else:
+            done = self._torch.nonzero(terminated | truncated).squeeze(1)
+        return {"position": position[done], "goal": goal[done], "map_id": map_id[done], "env_index": done}
+
+    def _map(self, map_id: int) -> Any:
+        m = self._maps.get(map_id)
+        if m is None:
+            m = self._live().map_of(map_id)
+            self._maps[map_id] = m
+            if len(self._maps) > _MAP_CACHE_SIZE:
+                self._maps.popitem(last=False)
+        else:
+            self._maps.move_to_end(map_id)
+        return m
+
+    def _final_observation(self, final_state: dict[str, Any]) -> dict[str, Any]:
+        def host(a: Any) -> np.ndarray:
+            return a if isinstance(a, np.ndarray) else a.cpu().numpy()
+
+        position, goal, map_id = (host(final_state[k]) for k in ("position", "goal", "map_id"))
+        n = len(map_id)
+        out = {k: np.zeros((n,) + s.shape, s.dtype) for k, s in self.single_observation_space.items()}
+        kind = self.config["obs"]
+        if n and kind != "none":
+            settings = {k: self.config[k] for k in _OBS_SETTINGS}
+            for mid in np.unique(map_id):
+                rows = np.flatnonzero(map_id == mid)
+                m = self._map(int(mid))
+                try:
+                    o = observe(m, position[rows], goal[rows], obs=kind, **settings)
+                    for k in out:
+                        out[k][rows] = o[k]
+                except Error:
+                    # an agent exactly at its goal has no ego frame: its row stays zero
+                    for r in rows:
+                        try:
+                            o = observe(m, position[r], goal[r], obs=kind, **settings)
+                        except Error:
+                            continue
+                        for k in out:
+                            out[k][r] = o[k]
+        if self._torch is not None:
+            return {k: self._torch.from_numpy(v).to(self._torch_device) for k, v in out.items()}
+        return out

@@ -1,0 +1,252 @@
+"""Tests of bindings/hexnav/vector_env.py: hexnav.VectorEnv and Gymnasium's vector API."""
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium import spaces
+from gymnasium.utils.env_checker import data_equivalence
+
+import hexnav
+
+SMALL = dict(generators=["forest"], regime="bounded", bounded_seeds=3, budget="simple")
+cuda = pytest.mark.skipif(not hexnav.cuda_available(), reason="no CUDA device answers")
+
+
+def make(num_envs=4, **kwargs):
+    settings = dict(device="cpu", M=6, K_cell=8, **SMALL)
+    settings.update(kwargs)
+    return hexnav.VectorEnv(num_envs, **settings)
+
+
+def address(a):
+    return a.__array_interface__["data"][0]
+
+
+def random_actions(rng, n):
+    return rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+
+
+def test_it_is_a_gymnasium_vector_env_with_same_step_autoreset():
+    env = make()
+    assert isinstance(env, gymnasium.vector.VectorEnv)
+    mode = env.metadata["autoreset_mode"]
+    if hasattr(gymnasium.vector, "AutoresetMode"):
+        assert mode == gymnasium.vector.AutoresetMode.SAME_STEP
+    else:
+        assert mode == "same-step"
+    assert env.num_envs == 4
+
+
+@pytest.mark.parametrize(
+    "obs, settings, shapes",
+    [
+        ("hex", dict(M=6, K_cell=8), {"E": (6, 8, 12), "tri_mask": (6, 8), "centers": (6, 2), "cell_mask": (6,),
+                                      "nav": (7,)}),
+        ("tris", dict(n_max=20), {"T": (20, 12), "mask": (20,), "nav": (7,)}),
+        ("raster", dict(G=16, P=8), {"global": (4, 16, 16), "local": (4, 8, 8), "nav": (7,)}),
+        ("none", {}, {}),
+    ],
+)
+def test_spaces_have_the_design_shapes(obs, settings, shapes):
+    env = make(3, obs=obs, **settings)
+    single = env.single_observation_space
+    assert isinstance(single, spaces.Dict)
+    assert {k: s.shape for k, s in single.items()} == shapes
+    for k, s in single.items():
+        assert s.dtype == (np.uint8 if "mask" in k else np.float32), k
+    assert {k: s.shape for k, s in env.observation_space.items()} == {k: (3,) + v for k, v in shapes.items()}
+    assert env.single_action_space == spaces.Box(-1, 1, (2,), np.float32)
+    assert env.action_space.shape == (3, 2) and env.action_space.dtype == np.float32
+    obs_, info = env.reset()
+    assert env.observation_space.contains(obs_)
+    assert info == {}
+
+
+def test_reset_and_step_return_the_gymnasium_types():
+    env = make(4)
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=5)
+    for _ in range(10):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        assert reward.shape == (4,) and reward.dtype == np.float32
+        assert terminated.shape == (4,) and terminated.dtype == np.bool_
+        assert truncated.shape == (4,) and truncated.dtype == np.bool_
+        fs = info["final_state"]
+        done = np.flatnonzero(terminated | truncated)
+        np.testing.assert_array_equal(fs["env_index"], done)
+        assert fs["position"].shape == (len(done), 2) and fs["goal"].shape == (len(done), 2)
+        assert fs["map_id"].shape == (len(done),) and fs["map_id"].dtype == np.int32
+        assert "final_obs" not in info
+        assert not (terminated & truncated).any(), "terminated wins"
+
+
+def test_step_returns_the_library_buffers_without_copying():
+    env = make(4, obs="hex")
+    raw = env.batch_env.buffers()
+    pointers = env.batch_env.buffer_pointers()
+    obs, _ = env.reset()
+    expected = {k: pointers["obs/" + k] for k in obs}
+    for k in obs:
+        assert address(raw["obs/" + k]) == expected[k]
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        obs, reward, terminated, truncated, _ = env.step(random_actions(rng, 4))
+        assert {k: address(v) for k, v in obs.items()} == expected
+        assert address(reward) == pointers["reward"]
+        assert address(terminated) == pointers["terminated"]
+        assert address(truncated) == pointers["truncated"]
+    assert env.batch_env.buffer_pointers() == pointers
+    assert np.shares_memory(obs["E"], raw["obs/E"])
+    assert not obs["E"].flags.writeable, "the simulator owns the memory"
+
+
+def rollout(env, seed, steps=50):
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset()
+    trajectory = [{k: v.copy() for k, v in obs.items()}]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(random_actions(rng, env.num_envs))
+        trajectory.append({
+            "obs": {k: v.copy() for k, v in obs.items()},
+            "reward": reward.copy(), "terminated": terminated.copy(), "truncated": truncated.copy(),
+            "final_state": {k: v.copy() for k, v in info["final_state"].items()},
+        })
+    return trajectory
+
+
+def test_the_same_seed_gives_the_same_trajectories():
+    a, b = make(5, seed=42, t_max=20), make(5, seed=42, t_max=20)
+    first = rollout(a, 0)
+    assert data_equivalence(first, rollout(b, 0), exact=True)
+    assert data_equivalence(first, rollout(a, 0), exact=True), "reset() restarts the constructor's seed"
+    obs, _ = a.reset(seed=43)
+    assert not data_equivalence(first[0], {k: v.copy() for k, v in obs.items()})
+
+
+def test_finished_environments_report_their_final_state_and_reset_in_the_same_step():
+    env = make(4, t_max=3, fixed_difficulty=0.5, final_obs=True)
+    env.reset()
+    raw = env.batch_env.buffers()
+    zero = np.zeros((4, 2), np.float32)
+    for _ in range(2):
+        env.step(zero)
+    position, goal, map_id = raw["state/position"].copy(), raw["state/goal"].copy(), raw["state/map_id"].copy()
+    _, _, terminated, truncated, info = env.step(zero)
+    assert (terminated | truncated).all(), "zero actions never move: every episode ends at t_max = 3"
+    fs = info["final_state"]
+    np.testing.assert_array_equal(fs["env_index"], np.arange(4))
+    np.testing.assert_array_equal(fs["position"], position)
+    np.testing.assert_array_equal(fs["goal"], goal)
+    np.testing.assert_array_equal(fs["map_id"], map_id)
+    assert (raw["state/step_count"] == 0).all(), "already reset"
+    final_obs = info["final_obs"]
+    assert {k: v.shape for k, v in final_obs.items()} == {
+        k: (4,) + s.shape for k, s in env.single_observation_space.items()
+    }
+    np.testing.assert_array_equal(final_obs["nav"][:, 2:4], position)
+    for i in range(4):
+        o = hexnav.observe(env.batch_env.map_of(int(map_id[i])), position[i], goal[i], M=6, K_cell=8)
+        for k in o:
+            np.testing.assert_array_equal(final_obs[k][i], o[k], err_msg=k)
+
+
+def test_record_episode_statistics_understands_same_step_autoreset():
+    env = gymnasium.wrappers.vector.RecordEpisodeStatistics(make(3, t_max=4, fixed_difficulty=0.5))
+    env.reset()
+    zero = np.zeros((3, 2), np.float32)
+    for _ in range(3):
+        _, _, _, _, info = env.step(zero)
+        assert "episode" not in info
+    _, _, _, _, info = env.step(zero)
+    np.testing.assert_array_equal(info["episode"]["l"], [4, 4, 4])
+
+
+@pytest.mark.parametrize(
+    "actions, reason",
+    [
+        (np.zeros((4, 3), np.float32), r"got float32 \[4, 3\]"),
+        (np.zeros((4, 2), np.float64), r"got float64 \[4, 2\]"),
+        (np.array([[0, 0], [np.nan, 0], [0, 0], [0, 0]], np.float32), "not finite"),
+        ([[0.0, 0.0]], r"got float32 \[1, 2\]"),
+    ],
+)
+def test_bad_actions_raise_and_change_no_state(actions, reason):
+    env = make(4)
+    env.reset()
+    before = {k: v.copy() for k, v in env.batch_env.buffers().items()}
+    with pytest.raises(hexnav.Error, match=reason):
+        env.step(actions)
+    after = env.batch_env.buffers()
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k], err_msg=k)
+
+
+@pytest.mark.parametrize(
+    "settings, reason",
+    [
+        ({"M": 0}, "M = 0"),
+        ({"s": -1}, "s = -1"),
+        ({"K_cell": 0}, "K_cell = 0"),
+        ({"R": -1}, "R = -1"),
+        ({"generators": []}, "generator list is empty"),
+        ({"generators": ["nope"]}, 'unknown generator "nope"'),
+        ({"obs": "pixels"}, 'obs = "pixels"'),
+        ({"colour": "red"}, 'unknown environment setting "colour"'),
+    ],
+)
+def test_bad_settings_raise(settings, reason):
+    with pytest.raises(hexnav.Error, match=reason):
+        make(2, **settings)
+
+
+def test_reset_rejects_options_and_per_env_seeds():
+    env = make(2)
+    with pytest.raises(hexnav.Error, match="options"):
+        env.reset(options={"difficulty": 1})
+    with pytest.raises(hexnav.Error, match="one integer"):
+        env.reset(seed=[1, 2])
+    with pytest.raises(hexnav.Error, match="seed = -1"):
+        env.reset(seed=-1)
+
+
+def test_the_unbounded_regime_reports_fresh_maps():
+    env = make(4, regime="unbounded", pool_size=8, refresh_steps=4, t_max=2, generator_threads=1)
+    env.reset()
+    zero = np.zeros((4, 2), np.float32)
+    for _ in range(8):
+        env.step(zero)
+    s = env.stats()
+    assert s["resets"] == 16 and 0.0 < s["fresh_fraction"] <= 1.0
+    assert s["maps_generated"] >= 8 and s["maps_per_second"] > 0
+    assert set(env.curriculum()) == {"ema", "mean"}
+
+
+def test_a_closed_env_refuses_to_step():
+    env = make(2)
+    env.close()
+    with pytest.raises(hexnav.Error, match="closed"):
+        env.step(np.zeros((2, 2), np.float32))
+
+
+@cuda
+def test_cuda_observations_are_torch_tensors_over_the_library_buffers():
+    torch = pytest.importorskip("torch")
+    env = hexnav.VectorEnv(4, device="cuda", M=6, K_cell=8, final_obs=True, t_max=5, **SMALL)
+    pointers = env.batch_env.buffer_pointers()
+    obs, _ = env.reset()
+    expected = {k: pointers["obs/" + k] for k in obs}
+    for k, t in obs.items():
+        assert isinstance(t, torch.Tensor) and t.is_cuda and t.data_ptr() == expected[k], k
+    actions = torch.zeros((4, 2), dtype=torch.float32, device="cuda")
+    for i in range(100):
+        obs, reward, terminated, truncated, info = env.step(actions if i % 2 else np.zeros((4, 2), np.float32))
+        assert {k: t.data_ptr() for k, t in obs.items()} == expected
+        assert reward.data_ptr() == pointers["reward"] and reward.is_cuda
+        assert terminated.dtype == torch.bool and terminated.data_ptr() == pointers["terminated"]
+        assert truncated.data_ptr() == pointers["truncated"]
+    assert env.batch_env.buffer_pointers() == pointers
+    n = len(info["final_state"]["env_index"])
+    assert info["final_obs"]["nav"].shape == (n, 7) and info["final_obs"]["nav"].is_cuda
+    with pytest.raises(hexnav.Error, match="float64"):
+        env.step(torch.zeros((4, 2), dtype=torch.float64, device="cuda"))

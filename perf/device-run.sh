@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
+# .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
+# CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-$PWD/build/device-out}
+mkdir -p "$OUT"
+stages=${*:-build tests sanitize python bench}
+has() { [[ " $stages " == *" $1 "* ]]; }
+declare -A result
+t_start=$(date +%s)
+
+if [[ -f .devdeps/env.sh ]]; then source .devdeps/env.sh; fi
+export PATH=/usr/local/cuda/bin:$PATH
+jobs=$(nproc)
+build=build/gpu
+
+if has build; then
+  torch_prefix=$(python3 -c 'import torch; print(torch.utils.cmake_prefix_path)' 2>/dev/null || true)
+  common=(-S . -B $build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90)
+  if cmake "${common[@]}" -DCMAKE_PREFIX_PATH="$torch_prefix;${CMAKE_PREFIX_PATH:-}" -DHEXNAV_TORCH=ON \
+      >"$OUT/configure.log" 2>&1; then
+    result[configure]="ok (LibTorch $(python3 -c 'import torch; print(torch.__version__)' 2>/dev/null))"
+  else
+    echo "configure with LibTorch failed (see configure.log); retrying without it"
+    cmake "${common[@]}" -DHEXNAV_TORCH=OFF >>"$OUT/configure.log" 2>&1 && result[configure]="ok, without LibTorch" \
+      || result[configure]="FAILED"
+  fi
+  tail -n 5 "$OUT/configure.log"
+  if cmake --build $build -j "$jobs" >"$OUT/build.log" 2>&1; then result[build]=ok; else result[build]=FAILED; fi
+  grep -E "error|FAILED" "$OUT/build.log" | head -n 30
+  echo "build: ${result[build]} after $(( $(date +%s) - t_start )) s"
+fi
+
+if has tests; then
+  "$build/tests/hexnav_gpu_tests" "[gpu]" --durations yes >"$OUT/gpu_tests.log" 2>&1 && result[gpu_tests]=passed \
+    || result[gpu_tests]=FAILED
+  tail -n 25 "$OUT/gpu_tests.log"
+  if [[ -x $build/tests/hexnav_torch_tests ]]; then
+    "$build/tests/hexnav_torch_tests" >"$OUT/torch_tests.log" 2>&1 && result[torch_tests]=passed || result[torch_tests]=FAILED
+    tail -n 5 "$OUT/torch_tests.log"
+  fi
+  echo "tests done after $(( $(date +%s) - t_start )) s"
+fi
+
+if has sanitize; then
+  for tool in memcheck racecheck initcheck synccheck; do
+    compute-sanitizer --tool $tool --error-exitcode 9 "$build/tests/hexnav_gpu_tests" "[sanitize]" \
+      >"$OUT/sanitize_$tool.log" 2>&1 && result[sanitize_$tool]=clean || result[sanitize_$tool]=FAILED
+    grep -E "ERROR SUMMARY|Error|error" "$OUT/sanitize_$tool.log" | head -n 5
+  done
+  echo "sanitizers done after $(( $(date +%s) - t_start )) s"
+fi
+
+if has python; then
+  PYTHONPATH="$PWD/$build/bindings" python3 -m pytest -q bindings/tests >"$OUT/pytest.log" 2>&1 \
+    && result[pytest]=passed || result[pytest]=FAILED
+  tail -n 5 "$OUT/pytest.log"
+fi
+
+if has bench; then
+  "$build/perf/hexnav_bench" --device both --seconds ${BENCH_SECONDS:-0.5} --json "$OUT/bench.json" \
+    2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
+fi
+
+echo
+echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
+for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench; do
+  [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
+done
+if [[ -f $OUT/bench.json ]]; then
+  python3 - "$OUT/bench.json" <<'PY'
+import json, sys
+rows = json.load(open(sys.argv[1]))
+print(f"{'dev':5} {'B':>7} {'thr':>4} {'step/s':>10} {'graph/s':>10} {'bound':>10} {'step+hex/s':>11} {'hex/s':>10} {'hex%bw':>7} {'tris/s':>10} {'raster/s':>10} {'B/env':>9}")
+for r in rows:
+    g = lambda k: r.get(k, 0.0)
+    print(f"{r['device']:5} {r['B']:>7} {r.get('threads','-'):>4} {g('step_env_steps_per_s'):>10.3g} {g('step_env_steps_per_s_graph'):>10.3g} "
+          f"{g('step_bound_env_steps_per_s'):>10.3g} {g('step_hex_env_steps_per_s'):>11.3g} {g('hex_obs_per_s'):>10.3g} "
+          f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
+PY
+fi

@@ -1,0 +1,149 @@
+#include "maps/prepared.h"
+
+#include <algorithm>
+#include <cmath>  // core/grid.h uses floorf
+#include <cstdio>
+#include <string>
+
+#include "core/error.h"
+#include "core/grid.h"
+#include "core/predicates.h"
+#include "env/map_view.h"
+
+namespace hexnav {
+namespace {
+
+// The reset sampler's last resort: two distinct points at `clearance`, the
+// first found among free-triangle centroids (in triangle order), then on
+// ever finer lattices of cell centres.
+bool find_fallback_pair(const MapView& view, float clearance, Vec2* start, Vec2* goal) {
+  bool have_start = false;
+  auto offer = [&](Vec2 p) {
+    if (!has_clearance(view, p, clearance)) return false;
+    if (!have_start) {
+      *start = p;
+      have_start = true;
+      return false;
+    }
+    if (p == *start) return false;
+    *goal = p;
+    return true;
+  };
+  for (int32_t f = 0; f < view.num_free; ++f) {
+    const Triangle& t = view.free_triangles[f];
+    if (offer(triangle_centroid(t.a, t.b, t.c))) return true;
+  }
+  for (int32_t n : {64, 256, 1024}) {
+    for (int32_t i = 0; i < n; ++i) {
+      for (int32_t j = 0; j < n; ++j) {
+        if (offer(Vec2{(float(j) + 0.5f) / float(n), (float(i) + 0.5f) / float(n)})) return true;
+      }
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+MapView view_of(const PreparedMap& p) {
+  MapView v;
+  v.triangles = p.triangles.data();
+  v.area = p.area.data();
+  v.centroid = p.centroid.data();
+  v.num_triangles = int32_t(p.triangles.size());
+  v.grid_cells = p.grid_cells;
+  v.cell_start = p.cell_start.data();
+  v.cell_triangles = p.cell_triangles.data();
+  v.centroid_cell_start = p.centroid_cell_start.data();
+  v.centroid_cell_triangles = p.centroid_cell_triangles.data();
+  v.free_triangles = p.free_triangles.data();
+  v.free_area_cdf = p.free_area_cdf.data();
+  v.num_free = int32_t(p.free_triangles.size());
+  v.fallback_start = p.fallback_start;
+  v.fallback_goal = p.fallback_goal;
+  return v;
+}
+
+PreparedMap prepare_map(const Map& map, int32_t grid_cells) {
+  // 4096^2 cells of int32 offsets is already 64 MiB per map.
+  if (grid_cells < 1 || grid_cells > 4096) {
+    throw Error("prepare_map: grid_cells = " + std::to_string(grid_cells) + " is outside [1, 4096]");
+  }
+  const ProcessedGeometry& g = map.geometry;
+  PreparedMap p;
+  p.grid_cells = grid_cells;
+
+  p.triangles = g.obstacle_triangles;
+  const std::size_t t_count = p.triangles.size();
+  p.area.resize(t_count);
+  p.centroid.resize(t_count);
+  std::vector<CellRange> ranges(t_count);
+  for (std::size_t t = 0; t < t_count; ++t) {
+    const Triangle& tri = p.triangles[t];
+    p.area[t] = triangle_signed_area(tri.a, tri.b, tri.c);
+    p.centroid[t] = triangle_centroid(tri.a, tri.b, tri.c);
+    ranges[t] = grid_cells_of_box(std::min({tri.a.x, tri.b.x, tri.c.x}), std::min({tri.a.y, tri.b.y, tri.c.y}),
+                                  std::max({tri.a.x, tri.b.x, tri.c.x}), std::max({tri.a.y, tri.b.y, tri.c.y}),
+                                  grid_cells);
+  }
+
+  // Counting sort into cells: filling in triangle order keeps ids ascending
+  // within each cell.
+  const int32_t n = grid_cells;
+  p.cell_start.assign(std::size_t(n) * std::size_t(n) + 1, 0);
+  for (const CellRange& r : ranges) {
+    for (int32_t i = r.i0; i <= r.i1; ++i) {
+      for (int32_t j = r.j0; j <= r.j1; ++j) ++p.cell_start[std::size_t(i) * n + j + 1];
+    }
+  }
+  for (std::size_t c = 1; c < p.cell_start.size(); ++c) p.cell_start[c] += p.cell_start[c - 1];
+  p.cell_triangles.resize(std::size_t(p.cell_start.back()));
+  std::vector<int32_t> fill(p.cell_start.begin(), p.cell_start.end() - 1);
+  for (std::size_t t = 0; t < t_count; ++t) {
+    const CellRange& r = ranges[t];
+    for (int32_t i = r.i0; i <= r.i1; ++i) {
+      for (int32_t j = r.j0; j <= r.j1; ++j) p.cell_triangles[fill[std::size_t(i) * n + j]++] = int32_t(t);
+    }
+  }
+
+  // Each triangle once, in the cell of its centroid.
+  p.centroid_cell_start.assign(std::size_t(n) * std::size_t(n) + 1, 0);
+  std::vector<int32_t> centroid_cell(t_count);
+  for (std::size_t t = 0; t < t_count; ++t) {
+    centroid_cell[t] = grid_coordinate(p.centroid[t].y, n) * n + grid_coordinate(p.centroid[t].x, n);
+    ++p.centroid_cell_start[std::size_t(centroid_cell[t]) + 1];
+  }
+  for (std::size_t c = 1; c < p.centroid_cell_start.size(); ++c) {
+    p.centroid_cell_start[c] += p.centroid_cell_start[c - 1];
+  }
+  p.centroid_cell_triangles.resize(t_count);
+  fill.assign(p.centroid_cell_start.begin(), p.centroid_cell_start.end() - 1);
+  for (std::size_t t = 0; t < t_count; ++t) p.centroid_cell_triangles[fill[centroid_cell[t]]++] = int32_t(t);
+
+  // Area table: exact-enough double areas summed in order, one division each,
+  // the last entry forced to 1 so pick_by_cdf never runs past the end.
+  p.free_triangles = g.free_triangles;
+  const std::size_t f_count = p.free_triangles.size();
+  if (f_count == 0) throw Error("prepare_map: the map has no free space");
+  std::vector<double> running(f_count);
+  double total = 0;
+  for (std::size_t f = 0; f < f_count; ++f) {
+    const Triangle& tri = p.free_triangles[f];
+    total += std::max(0.0, 0.5 * orient2d(tri.a, tri.b, tri.c));
+    running[f] = total;
+  }
+  if (!(total > 0)) throw Error("prepare_map: the free space has zero area");
+  p.free_area_cdf.resize(f_count);
+  for (std::size_t f = 0; f < f_count; ++f) p.free_area_cdf[f] = float(running[f] / total);
+  p.free_area_cdf.back() = 1.0f;
+
+  if (!find_fallback_pair(view_of(p), float(kSamplerClearance), &p.fallback_start, &p.fallback_goal)) {
+    char clearance[32];
+    std::snprintf(clearance, sizeof clearance, "%g", kSamplerClearance);
+    throw Error(std::string("prepare_map: no two points of the free space lie at the sampler's clearance ") +
+                clearance + " from the obstacles and the border of D");
+  }
+  return p;
+}
+
+}  // namespace hexnav

@@ -1,0 +1,26 @@
+#pragma once
+// Zero-copy LibTorch views of a backend's buffers (DESIGN section 4): the
+// tensors alias the library's memory (torch::from_blob on the owning device)
+// and stay valid while the BatchEnv lives. The only header outside the
+// learner that includes LibTorch.
+#include <map>
+#include <string>
+
+#include <torch/types.h>
+
+#include "env/batch_env.h"
+
+namespace hexnav {
+
+// A tensor aliasing `view`. uint32 buffers come out as int32 tensors of the
+// same bits (LibTorch 1.13 has no uint32).
+torch::Tensor as_tensor(const BufferView& view);
+
+// Every buffer of `env` by name ("obs/E", "reward", "state/position", ...).
+std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
+
+// Steps `env` with actions from a float32 [B, 2] tensor on the env's device;
+// TORCH_CHECK-style errors print the actual shape, dtype and device.
+void step_with(BatchEnv& env, const torch::Tensor& actions);
+
+}  // namespace hexnav

@@ -1,0 +1,75 @@
+#include "cli_common.h"
+
+#include <iostream>
+#include <string>
+
+#include "core/error.h"
+#include "maps/generators.h"
+
+namespace hexnav::cli {
+
+CLI::Validator seed_validator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        const bool digits = !text.empty() && text.size() <= 20 &&
+                            text.find_first_not_of("0123456789") == std::string::npos;
+        // 2^64 - 1 = 18446744073709551615 has 20 digits; longer or larger overflows
+        if (!digits || (text.size() == 20 && text > "18446744073709551615")) {
+          return "seed \"" + text + "\" must be an unsigned integer in [0, 2^64 - 1]";
+        }
+        return {};
+      },
+      "UINT64", "seed");
+}
+
+CLI::Validator budget_validator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        try {
+          parse_budget(text);
+          return {};
+        } catch (const Error& e) {
+          return e.what();
+        }
+      },
+      "simple|complex|PxT", "budget");
+}
+
+CLI::Validator generator_validator(bool allow_all) {
+  return CLI::Validator(
+      [allow_all](std::string& name) -> std::string {
+        if (is_generator(name) || (allow_all && name == "all")) return {};
+        std::string known;
+        for (const std::string& g : generator_names()) known += (known.empty() ? "" : ", ") + g;
+        return "unknown generator \"" + name + "\" (known: " + known + (allow_all ? ", all" : "") + ")";
+      },
+      allow_all ? "GENERATOR|all" : "GENERATOR", "generator");
+}
+
+namespace {
+
+// "hexnav maps render": the deepest command the parser entered.
+std::string command_path(const CLI::App& app) {
+  std::string path = app.get_name().empty() ? "hexnav" : app.get_name();
+  const CLI::App* at = &app;
+  for (;;) {
+    const auto subs = at->get_subcommands();
+    if (subs.empty()) break;
+    at = subs.front();
+    path += " " + at->get_name();
+  }
+  return path;
+}
+
+}  // namespace
+
+int report_parse_error(CLI::App& app, const CLI::ParseError& error) {
+  if (error.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) {
+    return app.exit(error);  // --help, --help-all, --version: text on stdout
+  }
+  std::cerr << command_path(app) << ": error: " << error.what() << "\n"
+            << "Run '" << command_path(app) << " --help' for usage.\n";
+  return kExitUsageError;
+}
+
+}  // namespace hexnav::cli

@@ -1,0 +1,41 @@
+// The `hexnav` command-line program. Each command group registers itself
+// (maps_command.h, ...); main parses, then runs the chosen command's action.
+#include <CLI/CLI.hpp>
+#include <exception>
+#include <iostream>
+#include <new>
+
+#include "cli_common.h"
+#include "core/error.h"
+#include "inspect_commands.h"
+#include "maps_command.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"hexnav: a batch simulator for goal-conditioned 2D navigation (HEX-PMA)", "hexnav"};
+  app.set_version_flag("--version", "hexnav 0.1.0");
+  app.require_subcommand(1);
+
+  hexnav::cli::Action action;
+  hexnav::cli::add_maps_command(app, &action);
+  hexnav::cli::add_inspect_commands(app, &action);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return hexnav::cli::report_parse_error(app, e);
+  }
+  if (!action) {
+    std::cerr << "hexnav: error: no command chosen\nRun 'hexnav --help' for usage.\n";
+    return hexnav::cli::kExitUsageError;
+  }
+  try {
+    return action();
+  } catch (const hexnav::Error& e) {
+    std::cerr << "hexnav: error: " << e.what() << "\n";
+  } catch (const std::bad_alloc&) {
+    std::cerr << "hexnav: error: out of memory\n";
+  } catch (const std::exception& e) {
+    std::cerr << "hexnav: internal error: " << e.what() << "\n";
+  }
+  return hexnav::cli::kExitRuntimeError;
+}

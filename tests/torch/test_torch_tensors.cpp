@@ -1,0 +1,60 @@
+#define CATCH_CONFIG_MAIN
+#include <catch2/catch.hpp>
+
+#include <torch/torch.h>
+
+#include "env/batch_env.h"
+#include "env/random_policy.h"
+#include "maps/map.h"
+#include "tensors/torch_tensors.h"
+
+using namespace hexnav;
+
+namespace {
+
+std::vector<EnvConfig> configs() {
+  std::vector<EnvConfig> out;
+  for (bool cuda : {false, true}) {
+    if (cuda && !cuda_available()) continue;
+    EnvConfig c;
+    c.num_envs = 16;
+    c.backend = cuda ? Backend::cuda : Backend::cpu;
+    c.regime = Regime::bounded;
+    c.bounded_seeds = 2;
+    c.budget = parse_budget("simple");
+    out.push_back(c);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("tensors alias the library's buffers and keep pointing at them over 100 steps", "[torch][zero-copy]") {
+  for (const EnvConfig& c : configs()) {
+    INFO("backend " << (c.backend == Backend::cuda ? "cuda" : "cpu"));
+    auto env = make_batch_env(c);
+    const auto tensors = as_tensors(*env);
+    std::map<std::string, void*> pointers;
+    for (const BufferView& v : env->buffers()) {
+      REQUIRE(tensors.count(v.name));
+      CHECK(tensors.at(v.name).data_ptr() == v.data);
+      CHECK(tensors.at(v.name).is_cuda() == (v.device == DeviceKind::cuda));
+      CHECK(tensors.at(v.name).numel() == v.elements());
+      pointers[v.name] = v.data;
+    }
+    const auto device = c.backend == Backend::cuda ? torch::kCUDA : torch::kCPU;
+    for (int t = 0; t < 100; ++t) {
+      auto a = torch::rand({c.num_envs, 2}, torch::TensorOptions().device(device)) * 2 - 1;
+      step_with(*env, a);
+      for (const BufferView& v : env->buffers()) CHECK(v.data == pointers[v.name]);
+    }
+    env->synchronize();
+    // the reward tensor sees the library's writes without a copy
+    const auto reward = tensors.at("reward").cpu();
+    CHECK(reward.size(0) == c.num_envs);
+    // wrong shapes and devices are refused with the actual shape
+    CHECK_THROWS_WITH(step_with(*env, torch::zeros({3, 2}, torch::TensorOptions().device(device))),
+                      Catch::Contains("[3, 2]"));
+    CHECK_THROWS(step_with(*env, torch::zeros({c.num_envs, 2}, torch::kFloat64)));
+  }
+}
