@@ -51,6 +51,13 @@ add_library(hexnav_flags INTERFACE)
 target_compile_options(hexnav_flags INTERFACE
   $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -ffp-contract=off>
   $<$<COMPILE_LANGUAGE:CUDA>:--fmad=false --expt-relaxed-constexpr>)
+# GCC 12's SLP vectorizer drops float rounding in {double(float(x)),
+# double(float(y))} (seen with 12.2 at -O2: the function compiles to a bare
+# ret), which breaks float32-exact geometry and backend parity. Loop
+# vectorisation stays on.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(hexnav_flags INTERFACE $<$<COMPILE_LANGUAGE:CXX>:-fno-tree-slp-vectorize>)
+endif()
 if(HEXNAV_SANITIZE)
   target_compile_options(hexnav_flags INTERFACE
     $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>)

@@ -292,9 +292,9 @@ int main(int argc, char** argv) {
   int maps = 1000;
   Settings s;
   app.add_option("--device", device, "cpu, cuda or both")->check(CLI::IsMember({"cpu", "cuda", "both"}));
-  app.add_option("--cpu-envs", cpu_envs, "batch sizes for the CPU backend");
-  app.add_option("--cuda-envs", cuda_envs, "batch sizes for the CUDA backend");
-  app.add_option("--cpu-threads", cpu_threads, "thread counts for the CPU backend (0 = all cores)");
+  app.add_option("--cpu-envs", cpu_envs, "batch sizes for the CPU backend")->delimiter(',');
+  app.add_option("--cuda-envs", cuda_envs, "batch sizes for the CUDA backend")->delimiter(',');
+  app.add_option("--cpu-threads", cpu_threads, "thread counts for the CPU backend (0 = all cores)")->delimiter(',');
   app.add_option("--maps", maps, "maps (half forest, half ruins, complex budget)")->check(CLI::Range(2, 1000000));
   app.add_option("--seconds", s.min_seconds, "minimum timed seconds per figure")->check(CLI::PositiveNumber);
   app.add_option("--json", json_path, "write the results as JSON here");

@@ -29,7 +29,7 @@ if has build; then
       || result[configure]="FAILED"
   fi
   tail -n 5 "$OUT/configure.log"
-  if cmake --build $build -j "$jobs" >"$OUT/build.log" 2>&1; then result[build]=ok; else result[build]=FAILED; fi
+  if cmake --build $build -j "$jobs" -- -k 0 >"$OUT/build.log" 2>&1; then result[build]=ok; else result[build]=FAILED; fi
   grep -E "error|FAILED" "$OUT/build.log" | head -n 30
   echo "build: ${result[build]} after $(( $(date +%s) - t_start )) s"
 fi

@@ -623,6 +623,35 @@ TEST_CASE("an agent at its goal has no observation", "[obs]") {
                     Catch::Contains("agent at its goal has no ego frame"));
 }
 
+TEST_CASE("impossible configurations are rejected naming the rule", "[obs]") {
+  const TestMap& t = shared_test_maps()[0];
+  HexScratch hs;
+  std::vector<float> E(64 * 12), centers(2), nav(7);
+  std::vector<uint8_t> tri_mask(64), cell_mask(1);
+  const auto hex = [&](HexConfig c) {
+    build_hex_observation(t.view, Vec2{0.2f, 0.2f}, Vec2{0.8f, 0.8f}, c, hs, E.data(), tri_mask.data(),
+                          centers.data(), cell_mask.data(), nav.data());
+  };
+  CHECK_THROWS_WITH(hex(HexConfig{0.15f, 3, 0, 64}), Catch::Contains("M = 0 must be >= 1"));
+  CHECK_THROWS_WITH(hex(HexConfig{0.15f, 3, 1, 0}), Catch::Contains("K_cell = 0 must be >= 1"));
+  CHECK_THROWS_WITH(hex(HexConfig{0.0f, 3, 1, 1}), Catch::Contains("must be > 0"));
+  CHECK_THROWS_WITH(hex(HexConfig{0.15f, -1, 1, 1}), Catch::Contains("R = -1 must be >= 0"));
+  CHECK_THROWS_WITH(build_hex_observation(t.view, Vec2{0.2f, 0.2f}, Vec2{NAN, 0.8f}, HexConfig{0.15f, 3, 1, 1}, hs,
+                                          E.data(), tri_mask.data(), centers.data(), cell_mask.data(), nav.data()),
+                    Catch::Contains("is not finite"));
+  TrisScratch ts;
+  CHECK_THROWS_WITH(build_tris_observation(t.view, Vec2{0.2f, 0.2f}, Vec2{0.8f, 0.8f}, TrisConfig{0, 0.15f}, ts,
+                                           E.data(), tri_mask.data(), nav.data()),
+                    Catch::Contains("n_max = 0 must be >= 1"));
+  const RasterStatics statics = compute_raster_statics(t.view, RasterConfig{8, 4, 0.3f, 8});
+  std::vector<float> global(4 * 8 * 8), local(4 * 4 * 4);
+  CHECK_THROWS_WITH(build_raster_observation(t.view, statics, Vec2{0.2f, 0.2f}, Vec2{0.8f, 0.8f},
+                                             RasterConfig{8, 4, 0.3f, 16}, TaskConfig{}, global.data(), local.data(),
+                                             nav.data()),
+                    Catch::Contains("do not match the RasterConfig"));
+  CHECK_THROWS_AS(compute_raster_statics(t.view, RasterConfig{0, 4, 0.3f, 8}), Error);
+}
+
 TEST_CASE("padding is zero after a dense observation in the same buffer", "[obs]") {
   const auto& maps = shared_test_maps();
   // the densest map and, in it, the state with the most kept triangles

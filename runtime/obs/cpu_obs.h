@@ -68,7 +68,9 @@ struct HexScratch {
   FeatureBatch features;
 };
 
-// HEX observation of one environment; c.M, c.K_cell >= 1, c.R >= 0, c.s > 0.
+// HEX observation of one environment. Throws hexnav::Error unless
+// c.M, c.K_cell >= 1, c.R >= 0 and c.s > 0. The outputs are rows of the
+// batch buffers obs/E, obs/tri_mask, obs/centers, obs/cell_mask, obs/nav.
 void build_hex_observation(const MapView& m, Vec2 pos, Vec2 goal, const HexConfig& c, HexScratch& scratch,
                            // outputs
                            float* E,           // [M][K_cell][12] triangle features, cell-centre relative, / s
@@ -92,6 +94,7 @@ struct TrisScratch {
 
 // TRIS observation of one environment: the n_max obstacle triangles nearest
 // the agent (tris_keep_before), in that order, relative to the agent.
+// Throws hexnav::Error unless c.n_max >= 1 and c.s > 0.
 void build_tris_observation(const MapView& m, Vec2 pos, Vec2 goal, const TrisConfig& c, TrisScratch& scratch,
                             // outputs
                             float* T,       // [n_max][12] triangle features, agent relative, / s
@@ -110,15 +113,17 @@ struct RasterStatics {
   std::vector<float> sdf;                // [n][n] likewise
 };
 
+// The definition of the static channels, by brute force over all triangles
+// (compute_raster_statics computes the same bits with a local search).
 // Occupancy at world point p: 1 if p lies in a closed obstacle triangle.
+// Outside D: 1.
 float raster_occupancy_at(const MapView& m, Vec2 p);
-// SDF channel value at world point p in D: the signed distance (double,
-// rounded once to float) to the nearest obstacle or border of D, positive in
-// free space (min of the distances to the nearest obstacle triangle and to
-// the border), negative inside obstacles (minus the distance to the nearest
-// free triangle, i.e. to free space), then raster_sdf_value. Distances beyond
-// the clip range are not searched for (their value is +-1 either way).
-// Brute force over all triangles; compute_raster_statics is the fast path.
+// SDF channel value at world point p: the signed distance, in double and
+// rounded once to float, then raster_sdf_value (/ 0.1, clipped to [-1, 1]).
+// In free space: the smaller of the distances to the nearest obstacle
+// triangle and to the border of D (> 0). Inside the closed obstacle region:
+// minus the distance to free space, i.e. to the nearest free triangle
+// (m.free_triangles); exactly 0 (+0) on the region's boundary. Outside D: -1.
 float raster_sdf_at(const MapView& m, Vec2 p);
 
 // The static grids of a map: G x G at raster_global_point(i, j, G) and
@@ -128,7 +133,10 @@ float raster_sdf_at(const MapView& m, Vec2 p);
 RasterStatics compute_raster_statics(const MapView& m, const RasterConfig& c);
 
 // RASTER observation of one environment. `statics` must come from
-// compute_raster_statics of this map with the same G and static_resolution.
+// compute_raster_statics of this map with the same G and static_resolution
+// (checked: hexnav::Error otherwise); `m` is not read today, the statics
+// carry all the map data the observation needs. Agent and goal markers use
+// the radius max(task.epsilon, pixel size): 1/G globally, 2 rho/P locally.
 void build_raster_observation(const MapView& m, const RasterStatics& statics, Vec2 pos, Vec2 goal,
                               const RasterConfig& c, const TaskConfig& task,
                               // outputs
