@@ -35,7 +35,7 @@ if has build; then
 fi
 
 if has tests; then
-  "$build/tests/hexnav_gpu_tests" "[gpu]" --durations yes >"$OUT/gpu_tests.log" 2>&1 && result[gpu_tests]=passed \
+  timeout ${TESTS_TIMEOUT:-200} "$build/tests/hexnav_gpu_tests" "[gpu]" --durations yes >"$OUT/gpu_tests.log" 2>&1 && result[gpu_tests]=passed \
     || result[gpu_tests]=FAILED
   tail -n 25 "$OUT/gpu_tests.log"
   if [[ -x $build/tests/hexnav_torch_tests ]]; then
@@ -47,7 +47,7 @@ fi
 
 if has sanitize; then
   for tool in memcheck racecheck initcheck synccheck; do
-    compute-sanitizer --tool $tool --error-exitcode 9 "$build/tests/hexnav_gpu_tests" "[sanitize]" \
+    timeout ${SANITIZE_TIMEOUT:-60} compute-sanitizer --tool $tool --error-exitcode 9 "$build/tests/hexnav_gpu_tests" "[sanitize]" \
       >"$OUT/sanitize_$tool.log" 2>&1 && result[sanitize_$tool]=clean || result[sanitize_$tool]=FAILED
     grep -E "ERROR SUMMARY|Error|error" "$OUT/sanitize_$tool.log" | head -n 5
   done
@@ -61,7 +61,8 @@ if has python; then
 fi
 
 if has bench; then
-  "$build/perf/hexnav_bench" --device both --seconds ${BENCH_SECONDS:-0.5} --json "$OUT/bench.json" \
+  timeout ${BENCH_TIMEOUT:-240} "$build/perf/hexnav_bench" --device both --seconds ${BENCH_SECONDS:-0.5} \
+    --cpu-envs ${BENCH_CPU_ENVS:-64,1024,8192} --cpu-threads ${BENCH_CPU_THREADS:-1,0} --json "$OUT/bench.json" \
     2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
 fi
 
