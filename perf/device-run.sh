@@ -29,7 +29,16 @@ if has build; then
       || result[configure]="FAILED"
   fi
   tail -n 5 "$OUT/configure.log"
-  if cmake --build $build -j "$jobs" -- -k 0 >"$OUT/build.log" 2>&1; then result[build]=ok; else result[build]=FAILED; fi
+  # only what this run uses (the CPU test suite is CI's job)
+  targets=()
+  for t in hexnav_gpu_tests hexnav_bench hexnav_torch_tests _hexnav; do
+    ninja -C $build -t query $t >/dev/null 2>&1 && targets+=($t)
+  done
+  if cmake --build $build -j "$jobs" --target "${targets[@]}" -- -k 0 >"$OUT/build.log" 2>&1; then
+    result[build]="ok (${targets[*]})"
+  else
+    result[build]=FAILED
+  fi
   grep -E "error|FAILED" "$OUT/build.log" | head -n 30
   echo "build: ${result[build]} after $(( $(date +%s) - t_start )) s"
 fi
