@@ -170,7 +170,7 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.terminated, 0, size_t(m_config.num_envs), m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.truncated, 0, size_t(m_config.num_envs), m_stream));
     launch_env_reset_all(m_s, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs, m_stream);
-    if (m_config.obs != ObsKind::none) observe();
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
     HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));  // pinned sources above go out of scope
     *m_h_bad_action = INT32_MAX;
   }
@@ -193,7 +193,7 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaEventRecord(m_flag_event, m_stream));
     ++m_step_calls;
     if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) refresh();
-    if (m_config.obs != ObsKind::none) observe();
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
   void observe() override {

@@ -421,3 +421,25 @@ TEST_CASE("a failed save leaves no partial file and keeps the existing one", "[m
     CHECK(temp_files_in(dir.path).empty());
   }
 }
+
+// Inputs the fuzzer found (tests/fuzz/regressions/): each must load, save and
+// reload to identical geometry. [!mayfail] while the geometry pipeline still
+// emits a polygon whose hole touches its shell twice (GEOS: "Interior is
+// disconnected"), which its own validation then rejects on reload.
+TEST_CASE("fuzzer regressions: accepted maps save and reload to identical geometry", "[maps][io][!mayfail]") {
+  TempDir dir;
+  for (const auto& entry : fs::directory_iterator(fs::path(HEXNAV_TEST_DATA) / "fuzz" / "regressions")) {
+    CAPTURE(entry.path().string());
+    Map original;
+    try {
+      original = hexnav::load_map(entry.path().string());
+    } catch (const hexnav::Error&) {
+      continue;  // rejected with a message: fine
+    }
+    const std::string path = dir.file("resaved.json");
+    hexnav::save_map(original, path);
+    const Map loaded = hexnav::load_map(path);
+    require_same_geometry(original, loaded);
+    REQUIRE(hexnav::map_to_json(loaded) == read_text(path));
+  }
+}

@@ -93,7 +93,7 @@ class CpuBatchEnv final : public BatchEnv {
     std::fill(m_terminated.begin(), m_terminated.end(), uint8_t(0));
     std::fill(m_truncated.begin(), m_truncated.end(), uint8_t(0));
     reset_finished(/*first=*/true);
-    if (m_config.obs != ObsKind::none) observe();
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
   void step(const float* actions) override {
@@ -125,7 +125,7 @@ class CpuBatchEnv final : public BatchEnv {
     if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) {
       attach_slots(m_pool.refresh());
     }
-    if (m_config.obs != ObsKind::none) observe();
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
   void observe() override {

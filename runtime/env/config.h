@@ -58,6 +58,10 @@ struct EnvConfig {
   TaskConfig task;
   ResetConfig reset;
   ObsKind obs = ObsKind::hex;
+  // Whether step() and reset() recompute the observation. Off: the caller
+  // asks for it with observe() (a learner that rebuilds observations from
+  // replay, or a test that compares them every N steps).
+  bool observe_on_step = true;
   HexConfig hex;
   TrisConfig tris;
   RasterConfig raster;

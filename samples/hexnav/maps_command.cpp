@@ -185,7 +185,7 @@ int run_stats(const StatsOptions& o) {
     const GeneratorStats s = compute_generator_stats(generators[i], o.count, budget);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::cerr << "hexnav maps stats: " << generators[i] << ": " << o.count << " maps in "
-              << format("%.1f", seconds) << " s\n";
+              << format("%.2f", seconds) << " s\n";
     if (o.json) {
       if (i) json += ",\n ";
       json += generator_stats_to_json(s);

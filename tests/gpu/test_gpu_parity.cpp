@@ -23,6 +23,7 @@ EnvConfig parity_config(int32_t B, ObsKind obs, Backend backend) {
   c.regime = Regime::bounded;
   c.bounded_seeds = 2;
   c.task.t_max = 64;  // many episodes, so resets and the curriculum are exercised
+  c.observe_on_step = false;  // observations are built (and compared) every obs_every steps
   return c;
 }
 
@@ -49,6 +50,8 @@ std::string first_difference(const std::string& name, const void* a, const void*
 }
 
 void compare_observations(BatchEnv& cpu, BatchEnv& gpu) {
+  cpu.observe();
+  gpu.observe();
   gpu.synchronize();
   for (const BufferView& v : cpu.buffers()) {
     if (v.name.rfind("obs/", 0) != 0) continue;
