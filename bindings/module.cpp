@@ -309,7 +309,7 @@ const std::vector<std::string>& env_setting_names() {
       "num_envs", "device", "obs", "generators", "budget", "regime", "seed", "bounded_seeds", "seed_base",
       "pool_size", "refresh_steps", "num_threads", "generator_threads", "fixed_difficulty", "alpha", "epsilon",
       "t_max", "tries_per_level", "s", "R", "M", "K_cell", "K", "n_max", "G", "P", "rho", "static_resolution",
-      "maps"};
+      "observe_on_step", "maps"};
   return names;
 }
 
@@ -416,6 +416,9 @@ EnvSettings env_settings_from(const nb::kwargs& kwargs) {
       c.task.alpha = float_setting(value, name);
     } else if (name == "t_max") {
       c.task.t_max = int32_setting(value, name);
+    } else if (name == "observe_on_step") {
+      if (!PyBool_Check(value.ptr())) fail("observe_on_step = " + repr_of(value) + " must be True or False");
+      c.observe_on_step = value.ptr() == Py_True;
     } else if (name == "tries_per_level") {
       c.reset.tries_per_level = int32_setting(value, name);
     } else if (name == "maps") {
@@ -474,6 +477,7 @@ nb::dict config_dict(const EnvConfig& c) {
   d["P"] = c.raster.P;
   d["rho"] = c.raster.rho;
   d["static_resolution"] = c.raster.static_resolution;
+  d["observe_on_step"] = c.observe_on_step;
   return d;
 }
 
@@ -858,7 +862,8 @@ NB_MODULE(_hexnav, m) {
           "('hex', 'tris', 'raster', 'none'), generators, budget, regime ('bounded', 'unbounded'), seed, "
           "bounded_seeds, seed_base, pool_size, refresh_steps, num_threads, generator_threads, fixed_difficulty "
           "(None = the curriculum), alpha, epsilon, t_max, tries_per_level, s, R, M, K_cell, n_max, G, P, rho, "
-          "static_resolution, maps (a list of hexnav.Map: exactly these maps). Unknown names and impossible values "
+          "static_resolution, observe_on_step (False: step() leaves the observation to observe()), maps (a list of "
+          "hexnav.Map: exactly these maps). Unknown names and impossible values "
           "raise hexnav.Error.")
       .def_prop_ro("num_envs", [](PyBatchEnv& s) { return s.config().num_envs; })
       .def_prop_ro("device", [](PyBatchEnv& s) { return s.on_cuda() ? "cuda" : "cpu"; })

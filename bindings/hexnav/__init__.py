@@ -6,6 +6,7 @@ Gymnasium's vector API; ``_BatchEnv`` is the low-level C++ object it wraps,
 whose buffers (``_BatchEnv.buffers()``) are views of the simulator's own
 memory (NumPy arrays on the CPU backend, PyTorch CUDA tensors on CUDA).
 
+``VectorEnv`` needs Gymnasium (imported on first use of ``hexnav.VectorEnv``).
 Every rejected input raises ``hexnav.Error`` (a ``ValueError``) whose message
 names the value, where it came from and the rule it broke.
 """
@@ -23,7 +24,17 @@ from ._hexnav import (
     parse_map,
 )
 from ._hexnav import __version__
-from .vector_env import VectorEnv
+
+
+def __getattr__(name):
+    # VectorEnv is imported on first use, so that maps, observe and _BatchEnv
+    # work where Gymnasium is not installed.
+    if name == "VectorEnv":
+        from .vector_env import VectorEnv
+
+        return VectorEnv
+    raise AttributeError(f"module 'hexnav' has no attribute {name!r}")
+
 
 __all__ = [
     "Error",

@@ -315,6 +315,19 @@ def test_reset_with_a_seed_is_deterministic(env):
     assert_same_state(snapshot(other), snapshot(env))
 
 
+def test_observe_on_step_false_leaves_the_observation_to_observe():
+    e = hexnav._BatchEnv(num_envs=3, device="cpu", observe_on_step=False, M=6, K_cell=8, **SMALL)
+    assert e.config()["observe_on_step"] is False
+    nav = e.buffers()["obs/nav"]
+    before = nav.copy()
+    e.step(np.array([[1.0, 0.0]] * 3, np.float32))
+    np.testing.assert_array_equal(nav, before)
+    e.observe()
+    np.testing.assert_array_equal(nav[:, 2:4], e.buffers()["state/position"])
+    with pytest.raises(hexnav.Error, match="observe_on_step = 1 must be True or False"):
+        hexnav._BatchEnv(num_envs=1, device="cpu", observe_on_step=1, **SMALL)
+
+
 def test_out_of_range_actions_are_clipped():
     a = hexnav._BatchEnv(num_envs=3, device="cpu", seed=1, **SMALL)
     b = hexnav._BatchEnv(num_envs=3, device="cpu", seed=1, **SMALL)

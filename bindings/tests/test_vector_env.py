@@ -1,12 +1,13 @@
 """Tests of bindings/hexnav/vector_env.py: hexnav.VectorEnv and Gymnasium's vector API."""
 
-import gymnasium
 import numpy as np
 import pytest
-from gymnasium import spaces
-from gymnasium.utils.env_checker import data_equivalence
 
-import hexnav
+gymnasium = pytest.importorskip("gymnasium")
+from gymnasium import spaces  # noqa: E402
+from gymnasium.utils.env_checker import data_equivalence  # noqa: E402
+
+import hexnav  # noqa: E402
 
 SMALL = dict(generators=["forest"], regime="bounded", bounded_seeds=3, budget="simple")
 cuda = pytest.mark.skipif(not hexnav.cuda_available(), reason="no CUDA device answers")

@@ -3,6 +3,7 @@
 # build/fuzz and runs it on one core for SECONDS (default 600). New inputs go
 # to build/fuzz/corpus, crashes to build/fuzz/crashes.
 #   Usage: tests/fuzz/run.sh [SECONDS] [extra libFuzzer flags...]
+#   Keep going past findings (collects every crash): tests/fuzz/run.sh 600 -fork=1 -ignore_crashes=1
 #   Reproduce a crash: build/fuzz/tests/fuzz/fuzz_map_loader build/fuzz/crashes/crash-...
 # The machine is shared: run it under nice (nice -n 10 tests/fuzz/run.sh).
 set -euo pipefail
