@@ -31,18 +31,6 @@ int cuda_device_count() {
 
 namespace {
 
-StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
-  StepParams sp;
-  sp.alpha = c.task.alpha;
-  sp.epsilon = c.task.epsilon;
-  sp.t_max = c.task.t_max;
-  sp.clearance = c.task.alpha / 4.0f;
-  sp.tries_per_level = c.reset.tries_per_level;
-  sp.fixed_difficulty = c.reset.fixed_difficulty;
-  sp.seed = seed;
-  return sp;
-}
-
 // One device allocation, freed on destruction.
 struct DeviceBuffer {
   void* ptr = nullptr;

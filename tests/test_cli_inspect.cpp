@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "test_files.h"
 #include "cpu/embree_collider.h"
 #include "env/map_view.h"
 #include "maps/map_io.h"
@@ -31,34 +32,11 @@ using namespace hexnav;
 
 namespace {
 
-// A fresh directory under the system temp dir, removed at scope exit.
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("hexnav_test_cli_inspect_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
+using hexnav::test::read_text;
+using hexnav::test::write_text;
+struct TempDir : hexnav::test::TempDir {
+  TempDir() : hexnav::test::TempDir("hexnav_test_cli_inspect") {}
 };
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // A square, a triangle and a box; dyadic coordinates, exact in float32, so
 // the touching cases below are exact.

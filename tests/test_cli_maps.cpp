@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "test_files.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
 
@@ -23,33 +24,11 @@ using json = nlohmann::json;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("hexnav_test_cli_maps_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
+using hexnav::test::read_text;
+using hexnav::test::write_text;
+struct TempDir : hexnav::test::TempDir {
+  TempDir() : hexnav::test::TempDir("hexnav_test_cli_maps") {}
 };
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::string quoted(const std::string& arg) {
   std::string q = "'";

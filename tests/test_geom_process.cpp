@@ -548,3 +548,39 @@ TEST_CASE("make_map passes errors of processing through, naming the source", "[g
   CHECK_THAT(error_of([&] { make_map(raw, "city.json"); }),
              Contains("city.json: obstacle 0, ring 0, vertex 3: y = nan is not finite"));
 }
+
+// The inputs of tests/fuzz/regressions/: overlapping obstacles clipped by D,
+// whose exact union, rounded to float32, had a hole touching its shell at two
+// points, a hole touching another hole at two points, or two holes sharing
+// edges. The output must be valid input and a fixed point of processing.
+TEST_CASE("fuzzer regressions: rounding the union never leaves an invalid polygon", "[geom]") {
+  const std::vector<std::vector<Polygon>> inputs = {
+      // reload_hole_disconnects_interior.json
+      {{{{0.1, 0.1}, {1.45, 0.0}, {1.45, 0.45}, {0.1, 0.45}}, {{{0.2, 0.2}, {0.1, 0.3}, {1.3, 0.3}, {0.3, 0.2}}}},
+       {{{0.6, 0.6}, {0.7, 0.5}, {0.7, 0.7}, {0.6, 0.7}}, {}},
+       {{{0.2, 0.6}, {0.8, 0.6}, {0.8, 0.7}, {0.7, 0.7}}, {}},
+       {{{0.9, -0.2}, {1.3, 0.2}, {0.15, 0.3}}, {}}},
+      // reload_hole_touches_shell_twice.json
+      {{{{0.1, 0.1}, {1.45, 0.1}, {0.45, 5.45}, {0.1, 0.45}}, {{{0.1, 0.1}, {0.2, 0.3}, {0.3, 0.3}, {1.3, 0.2}}}},
+       {{{0.9, -0.2}, {0.3, 0.3}, {0.85, 0.03}}, {}}},
+      // reload_self_intersection.json
+      {{{{0.1, 0.1}, {1.45, 0.0}, {0.45, 0.45}, {0.1, 0.45}}, {{{0.2, 0.2}, {0.2, 0.3}, {0.3, 0.3}, {0.3, 0.2}}}},
+       {{{0.6, 0.6}, {0.7, 0.5}, {0.7, 0.7}, {0.6, 0.7}}, {}},
+       {{{0.2, 0.6}, {0.8, 0.6}, {0.8, 0.7}, {0.7, 0.7}}, {}},
+       {{{0.9, -0.2}, {0.3, 0.2}, {0.15, 0.3}}, {}}},
+  };
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    CAPTURE(i);
+    {  // DEBUG
+      const ProcessedGeometry d = process_obstacles(inputs[i], "dbg");
+      for (const Polygon& p : d.obstacles) {
+        std::printf("poly\n  outer:");
+        for (auto v : p.outer) std::printf(" (%.9g,%.9g)", v.x, v.y);
+        for (auto& h : p.holes) { std::printf("\n  hole:"); for (auto v : h) std::printf(" (%.9g,%.9g)", v.x, v.y); }
+        std::printf("\n");
+      }
+    }
+    const ProcessedGeometry g = processed(inputs[i]);  // tiles D; valid input; a fixed point
+    CHECK_NOTHROW(validate_obstacles(g.obstacles, "output"));
+  }
+}

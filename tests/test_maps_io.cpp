@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "test_files.h"
 #include "core/error.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
@@ -22,34 +23,11 @@ using hexnav::Map;
 
 namespace {
 
-// A fresh directory under the system temp dir, removed at scope exit.
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("hexnav_test_maps_io_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
+using hexnav::test::read_text;
+using hexnav::test::write_text;
+struct TempDir : hexnav::test::TempDir {
+  TempDir() : hexnav::test::TempDir("hexnav_test_maps_io") {}
 };
-
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // Files left beside a target by an interrupted write.
 std::vector<std::string> temp_files_in(const fs::path& dir) {
@@ -426,7 +404,7 @@ TEST_CASE("a failed save leaves no partial file and keeps the existing one", "[m
 // reload to identical geometry. [!mayfail] while the geometry pipeline still
 // emits a polygon whose hole touches its shell twice (GEOS: "Interior is
 // disconnected"), which its own validation then rejects on reload.
-TEST_CASE("fuzzer regressions: accepted maps save and reload to identical geometry", "[maps][io][!mayfail]") {
+TEST_CASE("fuzzer regressions: accepted maps save and reload to identical geometry", "[maps][io]") {
   TempDir dir;
   for (const auto& entry : fs::directory_iterator(fs::path(HEXNAV_TEST_DATA) / "fuzz" / "regressions")) {
     CAPTURE(entry.path().string());

@@ -19,18 +19,6 @@ double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
-  StepParams sp;
-  sp.alpha = c.task.alpha;
-  sp.epsilon = c.task.epsilon;
-  sp.t_max = c.task.t_max;
-  sp.clearance = c.task.alpha / 4.0f;
-  sp.tries_per_level = c.reset.tries_per_level;
-  sp.fixed_difficulty = c.reset.fixed_difficulty;
-  sp.seed = seed;
-  return sp;
-}
-
 // Rejects a non-finite action before any state changes.
 void check_actions(const float* actions, int32_t B) {
   if (!actions) throw Error("step: actions is a null pointer");

@@ -12,6 +12,18 @@ BufferView BatchEnv::buffer(const std::string& name) {
   throw Error("no buffer named \"" + name + "\"");
 }
 
+StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
+  StepParams sp;
+  sp.alpha = c.task.alpha;
+  sp.epsilon = c.task.epsilon;
+  sp.t_max = c.task.t_max;
+  sp.clearance = c.task.alpha / 4.0f;
+  sp.tries_per_level = c.reset.tries_per_level;
+  sp.fixed_difficulty = c.reset.fixed_difficulty;
+  sp.seed = seed;
+  return sp;
+}
+
 std::vector<BufferView> observation_layout(const EnvConfig& c) {
   const int64_t B = c.num_envs;
   auto view = [&](const char* name, DType t, std::vector<int64_t> shape) {

@@ -79,6 +79,10 @@ class BatchEnv {
 // obs/cell_mask [B,M] u8, obs/nav [B,7].
 std::vector<BufferView> observation_layout(const EnvConfig& config);
 
+// The step constants of a configuration and seed, as both backends pass
+// them to the shared step code (clearance = alpha / 4).
+StepParams step_params_of(const EnvConfig& config, uint64_t seed);
+
 // Validates the configuration and builds the backend it names.
 std::unique_ptr<BatchEnv> make_batch_env(const EnvConfig& config);
 

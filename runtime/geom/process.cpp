@@ -25,6 +25,7 @@
 #include "core/error.h"
 #include "core/predicates.h"
 #include "geom/exact_orientation.h"
+#include "geom/geos_util.h"
 
 namespace hexnav {
 namespace {
@@ -261,6 +262,62 @@ std::vector<Polygon> to_float_polygons(const Ring& ring) {
   return out;
 }
 
+// Whether GEOS accepts the polygon, as validate_obstacles does.
+bool geos_valid(const geos::Context& ctx, const Polygon& polygon) {
+  geos::Geometry g = geos::make_polygon(ctx, polygon);
+  const char valid = GEOSisValid_r(ctx.get(), g.get());
+  if (valid != 0 && valid != 1) throw Error("GEOS: validity check failed: " + ctx.last_error());
+  return valid == 1;
+}
+
+bool ring_is_simple(const Ring& ring) {
+  std::vector<CdtPoint> points;
+  points.reserve(ring.size());
+  for (const Vec2d& v : ring) points.emplace_back(v.x, v.y);
+  return points.size() >= 3 && CGAL::is_simple_2(points.begin(), points.end(), Epick());
+}
+
+// Rounding to float32 can make a polygon that CGAL computed exactly invalid:
+// a hole that came close to its shell or to another hole at two places now
+// touches it there (the interior falls apart), or edges of two rings now
+// coincide. Such a polygon is rebuilt exactly from its rounded rings (the
+// shell minus the union of the holes, which CGAL splits into connected
+// pieces, each a valid polygon with holes; pieces may touch at points) and
+// rounded again, until every piece is valid: the vertices are float32 already
+// unless rounded edges cross, so this settles at once in practice. A polygon
+// with a ring that is no longer simple is kept as it is. Valid polygons are
+// returned unchanged and in their order; repaired ones are sorted with them
+// by their first vertex.
+std::vector<Polygon> made_valid(std::vector<Polygon> pieces, const geos::Context& ctx) {
+  constexpr int kMaxRounds = 8;
+  std::vector<Polygon> out;
+  bool repaired = false;
+  for (int round = 0; round < kMaxRounds && !pieces.empty(); ++round) {
+    std::vector<Polygon> again;
+    for (Polygon& p : pieces) {
+      bool simple = ring_is_simple(p.outer);
+      for (std::size_t h = 0; simple && h < p.holes.size(); ++h) simple = ring_is_simple(p.holes[h]);
+      if (!simple || geos_valid(ctx, p)) {
+        out.push_back(std::move(p));
+        continue;
+      }
+      repaired = true;
+      ExactPolygonSet set(to_exact_ccw(p.outer));
+      if (!p.holes.empty()) {
+        ExactPolygonSet holes;
+        for (const Ring& h : p.holes) holes.join(to_exact_ccw(h));
+        set.difference(holes);
+      }
+      for (Polygon& q : to_float_polygons(set)) again.push_back(std::move(q));  // zero-area pieces are gone
+    }
+    pieces = std::move(again);
+  }
+  for (Polygon& p : pieces) out.push_back(std::move(p));  // not settled: kept as they are
+  if (repaired)
+    std::stable_sort(out.begin(), out.end(),
+                     [](const Polygon& a, const Polygon& b) { return less_xy(a.outer[0], b.outer[0]); });
+  return out;
+}
 enum class Overlap { none, some, unknown };
 
 bool in_closed_box(Vec2d v, Vec2d a, Vec2d b) {
@@ -530,6 +587,7 @@ ProcessedGeometry process_obstacles(const std::vector<Polygon>& obstacles, const
   }
 
   ProcessedGeometry out;
+  geos::Context geos_ctx;
   std::vector<int> size(n, 0);
   for (int i = 0; i < n; ++i) ++size[find_root(parent, i)];
   std::vector<bool> done(n, false);
@@ -550,6 +608,7 @@ ProcessedGeometry process_obstacles(const std::vector<Polygon>& obstacles, const
       united.join(members.begin(), members.end());  // aggregated: divide and conquer
       pieces = to_float_polygons(united);
     }
+    pieces = made_valid(std::move(pieces), geos_ctx);
     if (pieces.empty())
       throw Error(where + ": obstacle " + std::to_string(i) +
                   ": nothing of it is left inside D = [0,1]^2 once rounded to float32");
