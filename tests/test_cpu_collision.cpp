@@ -470,7 +470,10 @@ TEST_CASE("building and querying colliders leaves the thread's floating-point mo
   // Embree's manual suggests flush-to-zero and denormals-are-zero for speed;
   // either would change comparisons near 0 (a step to x = -1e-45 leaves D)
   // and so the episodes, against the CUDA backend, which keeps denormals.
-  const unsigned before = _mm_getcsr();
+  // Compare the control bits only (rounding, FTZ, DAZ, masks): the low six
+  // bits are sticky exception flags that any denormal operation sets.
+  constexpr unsigned kControlBits = ~0x3Fu;
+  const unsigned before = _mm_getcsr() & kControlBits;
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(0.0f, 0.999f);
   // 20k triangles: large enough for Embree to build on several threads
@@ -482,7 +485,7 @@ TEST_CASE("building and querying colliders leaves the thread's floating-point mo
   const EmbreeCollider collider(triangles);
   CHECK(collider.blocked(triangles[5].a, triangles[5].a));
   CHECK(collider.blocked({-std::numeric_limits<float>::denorm_min(), 0.5f}, {0.5f, 0.5f}));
-  CHECK(_mm_getcsr() == before);
+  CHECK((_mm_getcsr() & kControlBits) == before);
 }
 #endif
 

@@ -571,15 +571,6 @@ TEST_CASE("fuzzer regressions: rounding the union never leaves an invalid polygo
   };
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     CAPTURE(i);
-    {  // DEBUG
-      const ProcessedGeometry d = process_obstacles(inputs[i], "dbg");
-      for (const Polygon& p : d.obstacles) {
-        std::printf("poly\n  outer:");
-        for (auto v : p.outer) std::printf(" (%.9g,%.9g)", v.x, v.y);
-        for (auto& h : p.holes) { std::printf("\n  hole:"); for (auto v : h) std::printf(" (%.9g,%.9g)", v.x, v.y); }
-        std::printf("\n");
-      }
-    }
     const ProcessedGeometry g = processed(inputs[i]);  // tiles D; valid input; a fixed point
     CHECK_NOTHROW(validate_obstacles(g.obstacles, "output"));
   }

@@ -401,9 +401,9 @@ TEST_CASE("a failed save leaves no partial file and keeps the existing one", "[m
 }
 
 // Inputs the fuzzer found (tests/fuzz/regressions/): each must load, save and
-// reload to identical geometry. [!mayfail] while the geometry pipeline still
-// emits a polygon whose hole touches its shell twice (GEOS: "Interior is
-// disconnected"), which its own validation then rejects on reload.
+// reload to identical geometry. They once made the union emit a polygon whose
+// hole touches its shell twice (GEOS: "Interior is disconnected"), which the
+// loader's own validation then rejected on reload.
 TEST_CASE("fuzzer regressions: accepted maps save and reload to identical geometry", "[maps][io]") {
   TempDir dir;
   for (const auto& entry : fs::directory_iterator(fs::path(HEXNAV_TEST_DATA) / "fuzz" / "regressions")) {

@@ -262,6 +262,34 @@ std::vector<Polygon> to_float_polygons(const Ring& ring) {
   return out;
 }
 
+// The float32 polygons of an exact polygon set, one per face of its
+// arrangement: each a connected interior. (polygons_with_holes can give one
+// polygon whose hole touches its outer boundary at two points, an interior in
+// two pieces, which GEOS rejects.) Sorted by their first vertex.
+std::vector<Polygon> to_float_polygons_by_face(const ExactPolygonSet& set) {
+  std::vector<Polygon> out;
+  const auto& arrangement = set.arrangement();
+  for (auto f = arrangement.faces_begin(); f != arrangement.faces_end(); ++f) {
+    if (!f->contained() || f->is_unbounded()) continue;
+    std::vector<std::vector<Vec2d>> cycles;
+    auto add_ccb = [&](auto first) {
+      std::vector<Vec2d> cycle;
+      auto c = first;
+      do {
+        const ExactPoint& p = c->source()->point();
+        cycle.push_back({to_float32(p.x()), to_float32(p.y())});
+      } while (++c != first);
+      cycles.push_back(std::move(cycle));
+    };
+    add_ccb(f->outer_ccb());
+    for (auto h = f->inner_ccbs_begin(); h != f->inner_ccbs_end(); ++h) add_ccb(*h);
+    add_polygons_from_cycles(cycles, out);
+  }
+  std::sort(out.begin(), out.end(),
+            [](const Polygon& a, const Polygon& b) { return less_xy(a.outer[0], b.outer[0]); });
+  return out;
+}
+
 // Whether GEOS accepts the polygon, as validate_obstacles does.
 bool geos_valid(const geos::Context& ctx, const Polygon& polygon) {
   geos::Geometry g = geos::make_polygon(ctx, polygon);
@@ -280,9 +308,11 @@ bool ring_is_simple(const Ring& ring) {
 // Rounding to float32 can make a polygon that CGAL computed exactly invalid:
 // a hole that came close to its shell or to another hole at two places now
 // touches it there (the interior falls apart), or edges of two rings now
-// coincide. Such a polygon is rebuilt exactly from its rounded rings (the
-// shell minus the union of the holes, which CGAL splits into connected
-// pieces, each a valid polygon with holes; pieces may touch at points) and
+// coincide; and CGAL's own polygons_with_holes can give a hole touching the
+// outer boundary at two points. Such a polygon is rebuilt exactly from its
+// rounded rings (the shell minus the union of the holes), split into the
+// faces of that set's arrangement (connected interiors, each a valid polygon
+// with holes; pieces may touch at points) and
 // rounded again, until every piece is valid: the vertices are float32 already
 // unless rounded edges cross, so this settles at once in practice. A polygon
 // with a ring that is no longer simple is kept as it is. Valid polygons are
@@ -308,7 +338,7 @@ std::vector<Polygon> made_valid(std::vector<Polygon> pieces, const geos::Context
         for (const Ring& h : p.holes) holes.join(to_exact_ccw(h));
         set.difference(holes);
       }
-      for (Polygon& q : to_float_polygons(set)) again.push_back(std::move(q));  // zero-area pieces are gone
+      for (Polygon& q : to_float_polygons_by_face(set)) again.push_back(std::move(q));  // zero-area pieces are gone
     }
     pieces = std::move(again);
   }
