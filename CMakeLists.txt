@@ -59,8 +59,12 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(hexnav_flags INTERFACE $<$<COMPILE_LANGUAGE:CXX>:-fno-tree-slp-vectorize>)
 endif()
 if(HEXNAV_SANITIZE)
+  # UBSan's vptr check fires inside CGAL's own arrangement iterators (a
+  # static downcast from its face base to the face type, in CGAL 5.5's
+  # headers): off for the one library that instantiates CGAL.
   target_compile_options(hexnav_flags INTERFACE
-    $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>)
+    $<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined>
+    $<$<AND:$<COMPILE_LANGUAGE:CXX>,$<STREQUAL:$<TARGET_PROPERTY:NAME>,hexnav_geom>>:-fno-sanitize=vptr>)
   target_link_options(hexnav_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
