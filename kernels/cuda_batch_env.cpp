@@ -66,12 +66,7 @@ class CudaBatchEnv final : public BatchEnv {
 
     const int64_t B = config.num_envs;
     auto field = [&](const char* name, DType t, std::vector<int64_t> shape) {
-      BufferView v;
-      v.name = name;
-      v.dtype = t;
-      v.shape = std::move(shape);
-      v.device = DeviceKind::cuda;
-      v.device_index = m_device;
+      BufferView v = make_buffer_view(name, t, std::move(shape), nullptr, DeviceKind::cuda, m_device);
       m_storage.emplace_back(size_t(v.bytes()));
       v.data = m_storage.back().ptr;
       m_views.push_back(v);

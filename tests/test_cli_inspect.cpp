@@ -105,10 +105,7 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
 }
 
-bool is_png(const std::string& path) {
-  const std::string bytes = read_text(path);
-  return bytes.size() > 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
-}
+using hexnav::test::is_png;
 
 // A usage error: exit code 2, a message and the usage hint on stderr, nothing on stdout.
 void check_usage_error(const Run& r, const std::string& message) {

@@ -55,10 +55,7 @@ Run hexnav_maps(const TempDir& dir, const std::vector<std::string>& args) {
   return r;
 }
 
-bool is_png(const std::string& path) {
-  const std::string bytes = read_text(path);
-  return bytes.size() > 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
-}
+using hexnav::test::is_png;
 
 void check_usage_error(const Run& r, const std::string& message) {
   INFO("stderr: " << r.err);

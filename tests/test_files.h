@@ -38,4 +38,10 @@ inline std::string read_text(const std::string& path) {
   return ss.str();
 }
 
+// The file starts with the PNG signature.
+inline bool is_png(const std::string& path) {
+  const std::string bytes = read_text(path);
+  return bytes.size() > 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+}
+
 }  // namespace hexnav::test

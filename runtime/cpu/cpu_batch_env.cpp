@@ -168,13 +168,8 @@ class CpuBatchEnv final : public BatchEnv {
 
   std::vector<BufferView> buffers() override {
     const int64_t B = m_config.num_envs;
-    auto view = [&](const char* name, void* data, DType t, std::vector<int64_t> shape) {
-      BufferView v;
-      v.name = name;
-      v.data = data;
-      v.dtype = t;
-      v.shape = std::move(shape);
-      return v;
+    auto view = [](const char* name, void* data, DType t, std::vector<int64_t> shape) {
+      return make_buffer_view(name, t, std::move(shape), data);
     };
     std::vector<BufferView> out = {
         view("state/position", m_position.data(), DType::float32, {B, 2}),

@@ -26,13 +26,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
 
 std::vector<BufferView> observation_layout(const EnvConfig& c) {
   const int64_t B = c.num_envs;
-  auto view = [&](const char* name, DType t, std::vector<int64_t> shape) {
-    BufferView v;
-    v.name = name;
-    v.dtype = t;
-    v.shape = std::move(shape);
-    return v;
-  };
+  auto view = [](const char* name, DType t, std::vector<int64_t> shape) { return make_buffer_view(name, t, shape); };
   std::vector<BufferView> out;
   switch (c.obs) {
     case ObsKind::none:

@@ -3,6 +3,7 @@
 // (DLPack, buffer protocol) and to LibTorch (torch::from_blob). Plain C++.
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace hexnav {
@@ -37,5 +38,17 @@ struct BufferView {
   }
   int64_t bytes() const { return elements() * dtype_size(dtype); }
 };
+
+inline BufferView make_buffer_view(std::string name, DType dtype, std::vector<int64_t> shape, void* data = nullptr,
+                                   DeviceKind device = DeviceKind::cpu, int32_t device_index = 0) {
+  BufferView v;
+  v.name = std::move(name);
+  v.data = data;
+  v.dtype = dtype;
+  v.shape = std::move(shape);
+  v.device = device;
+  v.device_index = device_index;
+  return v;
+}
 
 }  // namespace hexnav
