@@ -91,7 +91,7 @@ class CudaBatchEnv final : public BatchEnv {
     m_scratch.emplace_back(size_t(B) * 4);
     m_st.done = m_scratch.back().as<int32_t>();
     m_scratch.emplace_back(size_t(B) * 4);
-    m_st.reset_rank = m_scratch.back().as<int32_t>();
+    m_st.reset_list = m_scratch.back().as<int32_t>();
     m_scratch.emplace_back(64);
     int32_t* small = m_scratch.back().as<int32_t>();
     m_st.bad_action = small + 0;
@@ -100,6 +100,7 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.step_truncations = small + 3;
     m_st.unused_head = small + 4;
     m_st.head_before = small + 5;
+    m_st.reset_count = small + 6;
     m_scratch.emplace_back(sizeof(Curriculum));
     m_st.curriculum = m_scratch.back().as<Curriculum>();
     m_scratch.emplace_back(6 * sizeof(int64_t));
@@ -107,6 +108,9 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.scan_temp_bytes = step_scan_temp_bytes(int32_t(B));
     m_scratch.emplace_back(m_st.scan_temp_bytes);
     m_st.scan_temp = m_scratch.back().ptr;
+    int sm_count = 0;
+    HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
+    m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);
     m_scratch.emplace_back(size_t(m_pool.size()));
     m_st.slot_used = m_scratch.back().as<uint8_t>();
     m_scratch.emplace_back(size_t(m_pool.size()) * 4);
@@ -145,7 +149,7 @@ class CudaBatchEnv final : public BatchEnv {
     const Curriculum fresh_curriculum;
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.curriculum, &fresh_curriculum, sizeof(Curriculum),
                                       cudaMemcpyHostToDevice, m_stream));
-    const int32_t small[6] = {INT32_MAX, 0, 0, 0, 0, 0};
+    const int32_t small[7] = {INT32_MAX, 0, 0, 0, 0, 0, 0};
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.bad_action, small, sizeof(small), cudaMemcpyHostToDevice, m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.totals, 0, 6 * sizeof(int64_t), m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.slot_used, 0, size_t(m_pool.size()), m_stream));

@@ -1,4 +1,5 @@
-#include <cub/device/device_scan.cuh>
+#include <cub/device/device_select.cuh>
+#include <thrust/iterator/counting_iterator.h>
 
 #include "device/launch.cuh"
 #include "env_step.h"
@@ -6,26 +7,40 @@
 
 namespace hexnav {
 
-size_t step_scan_temp_bytes(int32_t B) {
-  size_t bytes = 0;
-  HEXNAV_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, bytes, static_cast<const int32_t*>(nullptr),
-                                                  static_cast<int32_t*>(nullptr), B));
-  return bytes;
-}
-
 namespace {
 
-// Scan, curriculum, resets: shared by the step and the full reset.
+// The environments that finished, in ascending order (a stable selection),
+// and their count.
+cudaError_t select_resets(void* temp, size_t& bytes, const int32_t* done, int32_t* list, int32_t* count, int32_t B,
+                          cudaStream_t stream) {
+  return cub::DeviceSelect::Flagged(temp, bytes, thrust::counting_iterator<int32_t>(0), done, list, count, B,
+                                    stream);
+}
+
+// Selection, curriculum, resets: shared by the step and the full reset.
 void launch_resets(const EnvArrays& s, const DevicePool& pool, const StepParams& sp, const StepDeviceState& st,
                    int32_t B, int32_t first, cudaStream_t stream) {
   size_t bytes = st.scan_temp_bytes;
-  HEXNAV_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(st.scan_temp, bytes, st.done, st.reset_rank, B, stream));
+  HEXNAV_CUDA_CHECK(select_resets(st.scan_temp, bytes, st.done, st.reset_list, st.reset_count, B, stream));
   launch_kernel("finish_step_kernel", finish_step_kernel, dim3(1), dim3(1), 0, stream, st, pool, B, first);
-  launch_kernel("reset_envs_kernel", reset_envs_kernel, dim3(blocks_for(B)), dim3(kThreadsPerBlock), 0, stream, s,
-                pool, sp, st, B, first);
+  launch_kernel("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)), dim3(kResetThreads), 0,
+                stream, s, pool, sp, st, first);
 }
 
 }  // namespace
+
+size_t step_scan_temp_bytes(int32_t B) {
+  size_t bytes = 0;
+  HEXNAV_CUDA_CHECK(select_resets(nullptr, bytes, nullptr, nullptr, nullptr, B, nullptr));
+  return bytes;
+}
+
+int32_t reset_blocks_for(int32_t B, int32_t sm_count) {
+  const int64_t warps_per_block = kResetThreads / kWarpSize;
+  const int64_t needed = (int64_t(B) + warps_per_block - 1) / warps_per_block;
+  const int64_t full = int64_t(sm_count) * (2048 / kResetThreads);  // every SM at its thread limit
+  return int32_t(needed < full ? needed : full);
+}
 
 void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePool& pool, const StepParams& sp,
                      const StepDeviceState& st, int32_t B, cudaStream_t stream) {

@@ -12,7 +12,8 @@ namespace hexnav {
 // Per-step scratch and counters in device memory.
 struct StepDeviceState {
   int32_t* done = nullptr;         // [B] 1 where the episode finished this call
-  int32_t* reset_rank = nullptr;   // [B] exclusive prefix sum of done
+  int32_t* reset_list = nullptr;   // [B] the environments that finished, ascending: reset r is reset_list[r]
+  int32_t* reset_count = nullptr;  // [1] how many finished
   int32_t* bad_action = nullptr;   // [1] lowest non-finite action element, INT32_MAX if none
   int32_t* step_successes = nullptr;  // [1] this call's successes
   int32_t* step_collisions = nullptr; // [1]
@@ -24,6 +25,7 @@ struct StepDeviceState {
   int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
   void* scan_temp = nullptr;          // CUB scratch
   size_t scan_temp_bytes = 0;
+  int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
 };
 
 // Where the pool lives on the device.
@@ -35,8 +37,12 @@ struct DevicePool {
   int32_t unused_count = 0;
 };
 
-// CUB scratch bytes the scan needs for B environments.
+// CUB scratch bytes the reset-list selection needs for B environments.
 size_t step_scan_temp_bytes(int32_t B);
+
+// Blocks of the reset kernel for B environments on a device with `sm_count`
+// multiprocessors: one warp per reset, enough warps to fill the device.
+int32_t reset_blocks_for(int32_t B, int32_t sm_count);
 
 // One step: action check, move and flags, curriculum, auto-resets. All
 // asynchronous on `stream`; a non-finite action leaves every state untouched

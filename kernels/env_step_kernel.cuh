@@ -58,7 +58,7 @@ __global__ void step_envs_kernel(EnvArrays s, const Vec2* actions, DevicePool po
 // then the resets draw t).
 __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t B, int32_t first) {
   if (*st.bad_action != INT32_MAX) return;  // refused step: nothing finished, nothing counts
-  const int32_t n = st.reset_rank[B - 1] + st.done[B - 1];
+  const int32_t n = *st.reset_count;
   const int32_t k = *st.step_successes;
   if (!first) *st.curriculum = curriculum_update(*st.curriculum, n, k);
   const int32_t head = *st.unused_head;
@@ -79,14 +79,59 @@ __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t 
   *st.step_truncations = 0;
 }
 
-__global__ void reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp, StepDeviceState st, int32_t B,
-                                  int32_t first) {
-  const int32_t e = int32_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  if (e >= B || !st.done[e]) return;
-  const uint32_t episode = first ? 0u : s.episode[e] + 1u;
-  reset_env(s, e, episode, st.reset_rank[e], pool_view_of(pool, *st.head_before), st.curriculum->mean, sp,
-            GridBlocked{pool.maps});
-  st.slot_used[s.map_slot[e]] = 1;
+constexpr int32_t kWarpSize = 32;
+constexpr int32_t kResetThreads = 128;
+
+// The reset sampler with one warp per reset: the lanes run 32 consecutive
+// tries of a level at once, and the lowest lane that passed holds the first
+// passing try, so the start and goal are those of the sequential
+// sample_start_goal (step_logic.h) bit for bit. Tries beyond the winner are
+// wasted work, never a different answer. Called by all 32 lanes together.
+template <class Blocked>
+__device__ StartGoal sample_start_goal_warp(const MapView& m, const RngStream& rng, uint32_t episode, float t,
+                                            const StepParams& sp, const Blocked& blocked, int32_t lane) {
+  constexpr unsigned kAll = 0xffffffffu;
+  const SamplerPlan plan = sampler_plan(rng, episode, t);
+  for (int32_t level = 0; level < kSamplerLevels; ++level) {
+    for (int32_t first_try = 0; first_try < sp.tries_per_level; first_try += kWarpSize) {
+      const int32_t i = first_try + lane;
+      StartGoal sg{};
+      const bool passed = i < sp.tries_per_level &&
+                          try_start_goal(m, rng, episode, level, uint32_t(level * sp.tries_per_level + i), plan,
+                                         sp.clearance, blocked, &sg);
+      const unsigned lanes = __ballot_sync(kAll, passed);
+      if (lanes) {
+        const int winner = __ffs(lanes) - 1;
+        return {{__shfl_sync(kAll, sg.start.x, winner), __shfl_sync(kAll, sg.start.y, winner)},
+                {__shfl_sync(kAll, sg.goal.x, winner), __shfl_sync(kAll, sg.goal.y, winner)}};
+      }
+    }
+  }
+  return {m.fallback_start, m.fallback_goal};
+}
+
+// One warp per finished environment, in reset order, over a grid that fills
+// the device: the reset's latency is a few rounds of tries, not one thread's
+// whole rejection loop (the step waits for its slowest reset).
+__global__ void reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp, StepDeviceState st, int32_t first) {
+  const int32_t lane = int32_t(threadIdx.x) % kWarpSize;
+  const int32_t warps = int32_t(gridDim.x) * (kResetThreads / kWarpSize);
+  const int32_t n = *st.reset_count;
+  const PoolView pv = pool_view_of(pool, *st.head_before);
+  const float mean = st.curriculum->mean;
+  for (int32_t r = (int32_t(blockIdx.x) * kResetThreads + int32_t(threadIdx.x)) / kWarpSize; r < n; r += warps) {
+    const int32_t e = st.reset_list[r];
+    const uint32_t episode = first ? 0u : s.episode[e] + 1u;
+    const RngStream rng = reset_stream(sp, e);
+    const ResetChoice c = choose_reset(rng, episode, r, pv, mean, sp);
+    const GridBlocked grid{pool.maps};
+    const StartGoal sg = sample_start_goal_warp(
+        pool.maps[c.slot], rng, episode, c.difficulty, sp, [&](Vec2 p, Vec2 q) { return grid(c.slot, p, q); }, lane);
+    if (lane == 0) {
+      start_episode(s, e, episode, c, sg, pv);
+      st.slot_used[c.slot] = 1;
+    }
+  }
 }
 
 __global__ void mark_all_done_kernel(int32_t* done, int32_t B) {

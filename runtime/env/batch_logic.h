@@ -62,25 +62,46 @@ HEXNAV_HD bool step_env(const EnvArrays& s, int32_t e, Vec2 action, const StepPa
   return done;
 }
 
-// Starts episode `episode` of environment e: difficulty, map, start and goal.
+// What a reset draws before its start and goal: difficulty and map slot.
 // `reset_rank` is the reset's index among this call's resets in environment
 // order (it decides which unused pool map it takes).
-template <class Blocked>
-HEXNAV_HD void reset_env(const EnvArrays& s, int32_t e, uint32_t episode, int32_t reset_rank, const PoolView& pool,
-                         float curriculum_mean, const StepParams& sp, const Blocked& blocked) {
-  const RngStream rng{sp.seed, uint32_t(e)};
+struct ResetChoice {
+  float difficulty;
+  int32_t slot;
+};
+
+HEXNAV_HD ResetChoice choose_reset(const RngStream& rng, uint32_t episode, int32_t reset_rank, const PoolView& pool,
+                                   float curriculum_mean, const StepParams& sp) {
   const float t = draw_difficulty(rng, episode, curriculum_mean, sp.fixed_difficulty);
   const int32_t slot =
       choose_map_slot(rng, episode, reset_rank, pool.unused_slots, pool.unused_head, pool.unused_count, pool.size);
-  const StartGoal sg = sample_start_goal(pool.maps[slot], rng, episode, t, sp,
-                                         [&](Vec2 p, Vec2 q) { return blocked(slot, p, q); });
+  return {t, slot};
+}
+
+// The reset's philox stream: keyed by seed and environment.
+HEXNAV_HD RngStream reset_stream(const StepParams& sp, int32_t e) { return RngStream{sp.seed, uint32_t(e)}; }
+
+// Writes the new episode's state.
+HEXNAV_HD void start_episode(const EnvArrays& s, int32_t e, uint32_t episode, const ResetChoice& c, StartGoal sg,
+                             const PoolView& pool) {
   s.position[e] = sg.start;
   s.goal[e] = sg.goal;
-  s.map_slot[e] = slot;
-  s.map_id[e] = pool.map_ids[slot];
+  s.map_slot[e] = c.slot;
+  s.map_id[e] = pool.map_ids[c.slot];
   s.step_count[e] = 0;
   s.episode[e] = episode;
-  s.difficulty[e] = t;
+  s.difficulty[e] = c.difficulty;
+}
+
+// Starts episode `episode` of environment e: difficulty, map, start and goal.
+template <class Blocked>
+HEXNAV_HD void reset_env(const EnvArrays& s, int32_t e, uint32_t episode, int32_t reset_rank, const PoolView& pool,
+                         float curriculum_mean, const StepParams& sp, const Blocked& blocked) {
+  const RngStream rng = reset_stream(sp, e);
+  const ResetChoice c = choose_reset(rng, episode, reset_rank, pool, curriculum_mean, sp);
+  const StartGoal sg = sample_start_goal(pool.maps[c.slot], rng, episode, c.difficulty, sp,
+                                         [&](Vec2 p, Vec2 q) { return blocked(c.slot, p, q); });
+  start_episode(s, e, episode, c, sg, pool);
 }
 
 // Resets of one call that took an unused map.

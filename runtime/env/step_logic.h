@@ -107,36 +107,63 @@ struct StartGoal {
   Vec2 start, goal;
 };
 
+// What a reset's sampler knows before its first try: the distance band of
+// difficulty t and the two constraint coins.
+struct SamplerPlan {
+  float d_lo, d_hi;
+  bool want_no_sight, want_periphery;
+};
+
+HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float t) {
+  const RngWords coins = rng.draw(RngPurpose::reset_constraint, episode, 0);
+  return {lerpf(0.05f, 0.35f, t), lerpf(0.20f, 1.20f, t), uniform01(coins.w[0]) < 0.5f * t,
+          uniform01(coins.w[1]) < 0.25f * t};
+}
+
+constexpr int32_t kSamplerLevels = 5;
+
+// Try `attempt` (= level * tries_per_level + i) of the reset sampler: draws
+// its start and goal into *out and says whether they meet the constraints
+// of `level`. A pure function of its arguments, so tries can run in any
+// order or in parallel; the sampler's answer is the first try that passes.
+template <class Blocked>
+HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level,
+                              uint32_t attempt, const SamplerPlan& plan, float clearance, const Blocked& blocked,
+                              StartGoal* out) {
+  const bool no_sight = plan.want_no_sight && level < 1;
+  const bool periphery = plan.want_periphery && level < 2;
+  const bool upper = level < 3, lower = level < 4;
+  const Vec2 s = sample_free_point(m, rng.draw(RngPurpose::reset_start, episode, attempt));
+  const Vec2 g = sample_free_point(m, rng.draw(RngPurpose::reset_goal, episode, attempt));
+  *out = {s, g};
+  if (s == g) return false;
+  if (periphery && !(distance_to_border(s) <= 0.15f)) return false;
+  const float dx = g.x - s.x, dy = g.y - s.y;
+  const float d = sqrtf(dx * dx + dy * dy);
+  if (upper && !(d <= plan.d_hi)) return false;
+  if (lower && !(d >= plan.d_lo)) return false;
+  if (!has_clearance(m, s, clearance) || !has_clearance(m, g, clearance)) return false;
+  if (no_sight && !blocked(s, g)) return false;
+  return true;
+}
+
 // The reset sampler by difficulty t (DESIGN section 2). Rejection sampling,
 // `tries_per_level` tries per level; level 0 keeps every constraint, then
 // line of sight, periphery, the band's upper and then lower bound are
 // dropped in turn. Clearance is never dropped, nor start != goal (the ego
 // frame needs |g - x| > 0). When every level runs out, the map's fallback
-// pair is used. `blocked(p, q)` is the backend's segment query.
+// pair is used. `blocked(p, q)` is the backend's segment query. This is the
+// sequential form; the CUDA backend runs the same tries 32 at a time
+// (kernels/env_step_kernel.cuh) and takes the first that passes.
 template <class Blocked>
 HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, float t,
                                       const StepParams& sp, const Blocked& blocked) {
-  const float d_lo = lerpf(0.05f, 0.35f, t), d_hi = lerpf(0.20f, 1.20f, t);
-  const RngWords coins = rng.draw(RngPurpose::reset_constraint, episode, 0);
-  const bool want_no_sight = uniform01(coins.w[0]) < 0.5f * t;
-  const bool want_periphery = uniform01(coins.w[1]) < 0.25f * t;
-  uint32_t attempt = 0;
-  for (int32_t level = 0; level < 5; ++level) {
-    const bool no_sight = want_no_sight && level < 1;
-    const bool periphery = want_periphery && level < 2;
-    const bool upper = level < 3, lower = level < 4;
-    for (int32_t i = 0; i < sp.tries_per_level; ++i, ++attempt) {
-      const Vec2 s = sample_free_point(m, rng.draw(RngPurpose::reset_start, episode, attempt));
-      const Vec2 g = sample_free_point(m, rng.draw(RngPurpose::reset_goal, episode, attempt));
-      if (s == g) continue;
-      if (periphery && !(distance_to_border(s) <= 0.15f)) continue;
-      const float dx = g.x - s.x, dy = g.y - s.y;
-      const float d = sqrtf(dx * dx + dy * dy);
-      if (upper && !(d <= d_hi)) continue;
-      if (lower && !(d >= d_lo)) continue;
-      if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) continue;
-      if (no_sight && !blocked(s, g)) continue;
-      return {s, g};
+  const SamplerPlan plan = sampler_plan(rng, episode, t);
+  for (int32_t level = 0; level < kSamplerLevels; ++level) {
+    for (int32_t i = 0; i < sp.tries_per_level; ++i) {
+      StartGoal sg;
+      const uint32_t attempt = uint32_t(level * sp.tries_per_level + i);
+      if (try_start_goal(m, rng, episode, level, attempt, plan, sp.clearance, blocked, &sg)) return sg;
     }
   }
   return {m.fallback_start, m.fallback_goal};
