@@ -6,3 +6,6 @@ if(HEXNAV_CUDA)
   target_link_libraries(hexnav_bench PRIVATE hexnav_kernels CUDA::cudart)
   target_compile_definitions(hexnav_bench PRIVATE HEXNAV_WITH_CUDA)
 endif()
+
+add_executable(hexnav_reset_tries reset_tries.cpp)
+target_link_libraries(hexnav_reset_tries PRIVATE hexnav_flags hexnav_env hexnav_maps CLI11::CLI11)

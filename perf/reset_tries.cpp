@@ -1,0 +1,94 @@
+// hexnav_reset_tries: how many tries the reset sampler needs, on the
+// benchmark's maps (forest and ruins, complex budget) with the difficulty
+// the curriculum draws under random actions (mean 0). A step waits for its
+// slowest reset, so the figure that matters is the worst reset among the
+// resets of one step: printed for the resets per step of each batch size,
+// as tries (one thread per reset) and as rounds of 32 tries (one warp per
+// reset, kernels/env_step_kernel.cuh). Counts only; no timing.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "core/parallel.h"
+#include "env/batch_logic.h"
+#include "maps/generators.h"
+#include "maps/prepared.h"
+
+using namespace hexnav;
+
+namespace {
+
+// Tries sample_start_goal makes before it returns (the fallback: all of them).
+int32_t tries_of_reset(const MapView& m, const RngStream& rng, float t, const StepParams& sp, int32_t* rounds) {
+  const SamplerPlan plan = sampler_plan(rng, 0, t);
+  const auto blocked = [&](Vec2 p, Vec2 q) { return segment_blocked_grid(m, p, q); };
+  int32_t tries = 0;
+  *rounds = 0;
+  for (int32_t level = 0; level < kSamplerLevels; ++level) {
+    for (int32_t i = 0; i < sp.tries_per_level; ++i) {
+      if (i % 32 == 0) ++*rounds;
+      ++tries;
+      StartGoal sg;
+      if (try_start_goal(m, rng, 0, level, uint32_t(level * sp.tries_per_level + i), plan, sp.clearance, blocked,
+                         &sg)) {
+        return tries;
+      }
+    }
+  }
+  return tries;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hexnav_reset_tries: tries per reset of the reset sampler"};
+  int maps = 200, resets = 200000;
+  double reset_rate = 0.017;  // resets per env-step measured by hexnav_bench under random actions
+  app.add_option("--maps", maps, "maps (half forest, half ruins, complex budget)")->check(CLI::Range(2, 100000));
+  app.add_option("--resets", resets, "resets to draw")->check(CLI::Range(1000, 100000000));
+  app.add_option("--reset-rate", reset_rate, "resets per env-step")->check(CLI::Range(1e-6, 1.0));
+  CLI11_PARSE(app, argc, argv);
+
+  std::vector<PreparedMap> prepared(static_cast<size_t>(maps));
+  parallel_for(maps, 0, [&](int64_t i) {
+    prepared[size_t(i)] = prepare_map(generate_map(i % 2 == 0 ? "forest" : "ruins", uint64_t(i / 2),
+                                                   parse_budget("complex")));
+  });
+  std::vector<MapView> views;
+  for (const PreparedMap& p : prepared) views.push_back(view_of(p));
+
+  const StepParams sp;
+  std::vector<int32_t> tries(static_cast<size_t>(resets)), rounds(static_cast<size_t>(resets));
+  parallel_for(resets, 0, [&](int64_t r) {
+    const RngStream rng{1, uint32_t(r)};
+    const float t = draw_difficulty(rng, 0, /*curriculum_mean=*/0.0f, -1.0f);
+    tries[size_t(r)] = tries_of_reset(views[size_t(r) % views.size()], rng, t, sp, &rounds[size_t(r)]);
+  });
+
+  double mean = 0;
+  for (int32_t k : tries) mean += k;
+  std::vector<int32_t> sorted = tries;
+  std::sort(sorted.begin(), sorted.end());
+  auto quantile = [&](double q) { return sorted[std::min(sorted.size() - 1, size_t(q * double(sorted.size())))]; };
+  std::printf("%d resets over %d maps: tries mean %.2f, median %d, p99 %d, p99.99 %d, max %d\n", resets, maps,
+              mean / resets, quantile(0.5), quantile(0.99), quantile(0.9999), sorted.back());
+  std::printf("%9s %14s %18s %18s\n", "B", "resets/step", "worst tries/step", "worst rounds/step");
+  for (int64_t B : {1024, 4096, 16384, 65536, 262144}) {
+    const int64_t group = std::max<int64_t>(1, int64_t(double(B) * reset_rate + 0.5));
+    double worst_tries = 0, worst_rounds = 0;
+    int64_t groups = 0;
+    for (int64_t i = 0; i + group <= resets; i += group, ++groups) {
+      int32_t wt = 0, wr = 0;
+      for (int64_t j = i; j < i + group; ++j) {
+        wt = std::max(wt, tries[size_t(j)]);
+        wr = std::max(wr, rounds[size_t(j)]);
+      }
+      worst_tries += wt;
+      worst_rounds += wr;
+    }
+    std::printf("%9lld %14lld %18.1f %18.2f\n", (long long)B, (long long)group, worst_tries / double(groups),
+                worst_rounds / double(groups));
+  }
+}
