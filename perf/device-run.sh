@@ -9,6 +9,9 @@ OUT=${OUT:-$PWD/build/device-out}
 mkdir -p "$OUT"
 stages=${*:-build tests sanitize python bench}
 has() { [[ " $stages " == *" $1 "* ]]; }
+# The device tool returns at most 8 files: at the end the logs go into one
+# archive (a run cut short leaves them loose).
+pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/null) || true; }
 declare -A result
 t_start=$(date +%s)
 
@@ -97,3 +100,4 @@ for r in rows:
           f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
 PY
 fi
+pack_logs
