@@ -34,7 +34,7 @@ if has build; then
   tail -n 5 "$OUT/configure.log"
   # only what this run uses (the CPU test suite is CI's job)
   targets=()
-  for t in hexnav_gpu_tests hexnav_bench hexnav_torch_tests _hexnav; do
+  for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests _hexnav}; do
     ninja -C $build -t query $t >/dev/null 2>&1 && targets+=($t)
   done
   if cmake --build $build -j "$jobs" --target "${targets[@]}" -- -k 0 >"$OUT/build.log" 2>&1; then
