@@ -4,10 +4,12 @@
 // slowest reset, so the figure that matters is the worst reset among the
 // resets of one step: printed for the resets per step of each batch size,
 // as tries (one thread per reset) and as rounds of 32 tries (one warp per
-// reset, kernels/env_step_kernel.cuh). Counts only; no timing.
+// reset, kernels/env_step_kernel.cuh). Also times the sequential sampler
+// (sample_start_goal) on one thread: ns per reset and per try.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <vector>
 
@@ -67,6 +69,18 @@ int main(int argc, char** argv) {
     tries[size_t(r)] = tries_of_reset(views[size_t(r) % views.size()], rng, t, sp, &rounds[size_t(r)]);
   });
 
+  // one thread, the sampler as the CPU backend runs it
+  const auto t0 = std::chrono::steady_clock::now();
+  float checksum = 0;
+  for (int32_t r = 0; r < resets; ++r) {
+    const RngStream rng{1, uint32_t(r)};
+    const float t = draw_difficulty(rng, 0, 0.0f, -1.0f);
+    const MapView& m = views[size_t(r) % views.size()];
+    const StartGoal sg = sample_start_goal(m, rng, 0, t, sp, [&](Vec2 p, Vec2 q) { return segment_blocked_grid(m, p, q); });
+    checksum += sg.start.x + sg.goal.y;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
   double mean = 0;
   for (int32_t k : tries) mean += k;
   std::vector<int32_t> sorted = tries;
@@ -74,6 +88,8 @@ int main(int argc, char** argv) {
   auto quantile = [&](double q) { return sorted[std::min(sorted.size() - 1, size_t(q * double(sorted.size())))]; };
   std::printf("%d resets over %d maps: tries mean %.2f, median %d, p99 %d, p99.99 %d, max %d\n", resets, maps,
               mean / resets, quantile(0.5), quantile(0.99), quantile(0.9999), sorted.back());
+  std::printf("sequential sampler, one thread: %.0f ns per reset, %.0f ns per try (checksum %.3f)\n",
+              1e9 * seconds / resets, 1e9 * seconds / mean, checksum);
   std::printf("%9s %14s %18s %18s\n", "B", "resets/step", "worst tries/step", "worst rounds/step");
   for (int64_t B : {1024, 4096, 16384, 65536, 262144}) {
     const int64_t group = std::max<int64_t>(1, int64_t(double(B) * reset_rate + 0.5));
