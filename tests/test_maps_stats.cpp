@@ -158,3 +158,31 @@ TEST_CASE("generator statistics refuse unknown generators and empty counts", "[m
   CHECK_THROWS_AS(compute_generator_stats("forest", 0, kComplex), Error);
   CHECK_THROWS_WITH(compute_generator_stats("forest", 0, kComplex), Catch::Contains("count = 0"));
 }
+
+TEST_CASE("pick_by_cdf finds the first entry above u, as std::upper_bound does", "[core][sampling]") {
+  // Independent method: std::upper_bound on the same table. Tables with
+  // repeated entries (zero-area free triangles) and u on an entry's value
+  // exactly are the cases a binary search gets wrong.
+  std::vector<float> cdf;
+  for (int32_t n = 1; n <= 70; ++n) {
+    const RngStream rng{uint64_t(n), 3};
+    cdf.clear();
+    float total = 0;
+    for (int32_t i = 0; i < n; ++i) {
+      const RngWords w = rng.draw(RngPurpose::stats_sample, 0, uint32_t(i));
+      total += (w.w[0] % 4 == 0) ? 0.0f : uniform01(w.w[1]);  // a quarter repeat the previous entry
+      cdf.push_back(total);
+    }
+    for (float& c : cdf) c = total > 0 ? c / total : 1.0f;
+    cdf.back() = 1.0f;
+    std::vector<float> us = {0.0f, std::nextafter(1.0f, 0.0f)};
+    for (float c : cdf)
+      if (c < 1.0f) us.insert(us.end(), {c, std::nextafter(c, 0.0f), std::nextafter(c, 1.0f)});
+    for (uint32_t k = 0; k < 200; ++k) us.push_back(uniform01(rng.draw(RngPurpose::stats_sample, 1, k).w[0]));
+    for (float u : us) {
+      const auto expected = int32_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+      INFO("n = " << n << ", u = " << u);
+      REQUIRE(pick_by_cdf(cdf.data(), n, u) == expected);
+    }
+  }
+}

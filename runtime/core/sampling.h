@@ -9,19 +9,20 @@
 
 namespace hexnav {
 
-// The first index i in [0, n) with u < cdf[i] (cdf ascending, cdf[n-1] = 1,
-// u in [0, 1)); binary search, n >= 1.
+// The first index i in [0, n) with u < cdf[i] (cdf non-decreasing,
+// cdf[n-1] = 1, u in [0, 1)); n >= 1. Branch-free binary search: the range
+// [first, first + len) always holds the answer, and its length halves with
+// a select rather than a jump, so the loop runs ceil(log2 n) times whatever
+// u is (no mispredicted branches on the CPU, no divergence between the lanes
+// of a warp sampling the same map on the GPU).
 HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
-  int32_t lo = 0, hi = n - 1;
-  while (lo < hi) {
-    const int32_t mid = (lo + hi) / 2;
-    if (u < cdf[mid]) {
-      hi = mid;
-    } else {
-      lo = mid + 1;
-    }
+  int32_t first = 0, len = n;
+  while (len > 1) {
+    const int32_t half = len / 2;
+    first = cdf[first + half - 1] <= u ? first + half : first;
+    len -= half;
   }
-  return lo;
+  return first;
 }
 
 // A uniform point of triangle (a, b, c) from two uniforms in [0, 1): fold
