@@ -105,9 +105,9 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.curriculum = m_scratch.back().as<Curriculum>();
     m_scratch.emplace_back(6 * sizeof(int64_t));
     m_st.totals = m_scratch.back().as<int64_t>();
-    m_st.scan_temp_bytes = step_scan_temp_bytes(int32_t(B));
-    m_scratch.emplace_back(m_st.scan_temp_bytes);
-    m_st.scan_temp = m_scratch.back().ptr;
+    m_st.select_temp_bytes = reset_select_temp_bytes(int32_t(B));
+    m_scratch.emplace_back(m_st.select_temp_bytes);
+    m_st.select_temp = m_scratch.back().ptr;
     int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
     m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);

@@ -20,8 +20,8 @@ cudaError_t select_resets(void* temp, size_t& bytes, const int32_t* done, int32_
 // Selection, curriculum, resets: shared by the step and the full reset.
 void launch_resets(const EnvArrays& s, const DevicePool& pool, const StepParams& sp, const StepDeviceState& st,
                    int32_t B, int32_t first, cudaStream_t stream) {
-  size_t bytes = st.scan_temp_bytes;
-  HEXNAV_CUDA_CHECK(select_resets(st.scan_temp, bytes, st.done, st.reset_list, st.reset_count, B, stream));
+  size_t bytes = st.select_temp_bytes;
+  HEXNAV_CUDA_CHECK(select_resets(st.select_temp, bytes, st.done, st.reset_list, st.reset_count, B, stream));
   launch_kernel("finish_step_kernel", finish_step_kernel, dim3(1), dim3(1), 0, stream, st, pool, B, first);
   launch_kernel("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)), dim3(kResetThreads), 0,
                 stream, s, pool, sp, st, first);
@@ -29,7 +29,7 @@ void launch_resets(const EnvArrays& s, const DevicePool& pool, const StepParams&
 
 }  // namespace
 
-size_t step_scan_temp_bytes(int32_t B) {
+size_t reset_select_temp_bytes(int32_t B) {
   size_t bytes = 0;
   HEXNAV_CUDA_CHECK(select_resets(nullptr, bytes, nullptr, nullptr, nullptr, B, nullptr));
   return bytes;

@@ -23,8 +23,8 @@ struct StepDeviceState {
   int32_t* head_before = nullptr;     // [1] unused_head before this call's resets
   uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
   int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
-  void* scan_temp = nullptr;          // CUB scratch
-  size_t scan_temp_bytes = 0;
+  void* select_temp = nullptr;        // CUB scratch of the reset selection
+  size_t select_temp_bytes = 0;
   int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
 };
 
@@ -38,7 +38,7 @@ struct DevicePool {
 };
 
 // CUB scratch bytes the reset-list selection needs for B environments.
-size_t step_scan_temp_bytes(int32_t B);
+size_t reset_select_temp_bytes(int32_t B);
 
 // Blocks of the reset kernel for B environments on a device with `sm_count`
 // multiprocessors: one warp per reset, enough warps to fill the device.
