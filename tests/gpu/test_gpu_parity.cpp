@@ -13,8 +13,9 @@ using namespace hexnav;
 
 namespace {
 
-EnvConfig parity_config(int32_t B, ObsKind obs, Backend backend) {
+EnvConfig parity_config(int32_t B, ObsKind obs, Backend backend, float fixed_difficulty = -1.0f) {
   EnvConfig c;
+  c.reset.fixed_difficulty = fixed_difficulty;
   c.num_envs = B;
   c.backend = backend;
   c.obs = obs;
@@ -66,9 +67,9 @@ void compare_observations(BatchEnv& cpu, BatchEnv& gpu) {
   }
 }
 
-void compare_rollouts(int32_t B, int32_t steps, ObsKind obs, int32_t obs_every) {
-  auto cpu = make_batch_env(parity_config(B, obs, Backend::cpu));
-  auto gpu = make_batch_env(parity_config(B, obs, Backend::cuda));
+void compare_rollouts(int32_t B, int32_t steps, ObsKind obs, int32_t obs_every, float fixed_difficulty = -1.0f) {
+  auto cpu = make_batch_env(parity_config(B, obs, Backend::cpu, fixed_difficulty));
+  auto gpu = make_batch_env(parity_config(B, obs, Backend::cuda, fixed_difficulty));
   std::vector<float> a(size_t(B) * 2);
   test::DeviceFloats d_a(a.size());
   auto same_state = [&](int32_t step) {
@@ -118,6 +119,15 @@ TEST_CASE("CUDA and CPU backends produce identical episodes and HEX observations
 TEST_CASE("CUDA and CPU backends agree at B = 65536 for 200 steps", "[gpu][parity][large]") {
   HEXNAV_REQUIRE_GPU();
   compare_rollouts(65536, 200, ObsKind::hex, 100);
+}
+
+TEST_CASE("CUDA and CPU resets agree at the hardest difficulty", "[gpu][parity]") {
+  // Under random actions the curriculum stays near t = 0, where most resets
+  // pass within one round of 32 tries. At t = 1 the line-of-sight and
+  // periphery constraints, the later rounds and the later levels of the
+  // warp sampler run on every reset.
+  HEXNAV_REQUIRE_GPU();
+  compare_rollouts(257, 2000, ObsKind::hex, 100, /*fixed_difficulty=*/1.0f);
 }
 
 TEST_CASE("CUDA and CPU TRIS and RASTER observations are identical", "[gpu][parity]") {
