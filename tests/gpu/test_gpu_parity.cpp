@@ -123,9 +123,9 @@ TEST_CASE("CUDA and CPU backends agree at B = 65536 for 200 steps", "[gpu][parit
 
 TEST_CASE("CUDA and CPU resets agree at the hardest difficulty", "[gpu][parity]") {
   // Under random actions the curriculum stays near t = 0, where most resets
-  // pass within one round of 32 tries. At t = 1 the line-of-sight and
-  // periphery constraints, the later rounds and the later levels of the
-  // warp sampler run on every reset.
+  // pass within one round of 32 tries. At t = 1 half the resets ask for no
+  // line of sight and a quarter for a periphery start, the distance band is
+  // [0.35, 1.2], and the warp sampler's later rounds and levels run often.
   HEXNAV_REQUIRE_GPU();
   compare_rollouts(257, 2000, ObsKind::hex, 100, /*fixed_difficulty=*/1.0f);
 }
