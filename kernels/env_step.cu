@@ -35,10 +35,10 @@ size_t reset_select_temp_bytes(int32_t B) {
   return bytes;
 }
 
-int32_t reset_blocks_for(int32_t B, int32_t sm_count) {
+int32_t reset_blocks_for(int32_t B, int32_t sm_count, int32_t threads_per_sm) {
   const int64_t warps_per_block = kResetThreads / kWarpSize;
   const int64_t needed = (int64_t(B) + warps_per_block - 1) / warps_per_block;
-  const int64_t full = int64_t(sm_count) * (2048 / kResetThreads);  // every SM at its thread limit
+  const int64_t full = int64_t(sm_count) * (threads_per_sm / kResetThreads);
   return int32_t(needed < full ? needed : full);
 }
 

@@ -22,24 +22,12 @@ using namespace hexnav;
 
 namespace {
 
-// Tries sample_start_goal makes before it returns (the fallback: all of them).
-int32_t tries_of_reset(const MapView& m, const RngStream& rng, float t, const StepParams& sp, int32_t* rounds) {
-  const SamplerPlan plan = sampler_plan(rng, 0, t);
-  const auto blocked = [&](Vec2 p, Vec2 q) { return segment_blocked_grid(m, p, q); };
-  int32_t tries = 0;
-  *rounds = 0;
-  for (int32_t level = 0; level < kSamplerLevels; ++level) {
-    for (int32_t i = 0; i < sp.tries_per_level; ++i) {
-      if (i % 32 == 0) ++*rounds;
-      ++tries;
-      StartGoal sg;
-      if (try_start_goal(m, rng, 0, level, uint32_t(level * sp.tries_per_level + i), plan, sp.clearance, blocked,
-                         &sg)) {
-        return tries;
-      }
-    }
-  }
-  return tries;
+// Rounds of 32 tries the warp sampler runs for a reset that made `tries`
+// tries: the rounds of the levels it exhausted, then those of its last level.
+int32_t warp_rounds(int32_t tries, int32_t tries_per_level) {
+  const int32_t rounds_per_level = (tries_per_level + 31) / 32;
+  const int32_t level = (tries - 1) / tries_per_level, i = (tries - 1) % tries_per_level;
+  return level * rounds_per_level + i / 32 + 1;
 }
 
 }  // namespace
@@ -62,24 +50,20 @@ int main(int argc, char** argv) {
   for (const PreparedMap& p : prepared) views.push_back(view_of(p));
 
   const StepParams sp;
+  // one thread, the sampler as the CPU backend runs it; the counts cost nothing
   std::vector<int32_t> tries(static_cast<size_t>(resets)), rounds(static_cast<size_t>(resets));
-  parallel_for(resets, 0, [&](int64_t r) {
-    const RngStream rng{1, uint32_t(r)};
-    const float t = draw_difficulty(rng, 0, /*curriculum_mean=*/0.0f, -1.0f);
-    tries[size_t(r)] = tries_of_reset(views[size_t(r) % views.size()], rng, t, sp, &rounds[size_t(r)]);
-  });
-
-  // one thread, the sampler as the CPU backend runs it
-  const auto t0 = std::chrono::steady_clock::now();
   float checksum = 0;
+  const auto t0 = std::chrono::steady_clock::now();
   for (int32_t r = 0; r < resets; ++r) {
     const RngStream rng{1, uint32_t(r)};
-    const float t = draw_difficulty(rng, 0, 0.0f, -1.0f);
+    const float t = draw_difficulty(rng, 0, /*curriculum_mean=*/0.0f, -1.0f);
     const MapView& m = views[size_t(r) % views.size()];
-    const StartGoal sg = sample_start_goal(m, rng, 0, t, sp, [&](Vec2 p, Vec2 q) { return segment_blocked_grid(m, p, q); });
+    const StartGoal sg = sample_start_goal(
+        m, rng, 0, t, sp, [&](Vec2 p, Vec2 q) { return segment_blocked_grid(m, p, q); }, &tries[size_t(r)]);
     checksum += sg.start.x + sg.goal.y;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (int32_t r = 0; r < resets; ++r) rounds[size_t(r)] = warp_rounds(tries[size_t(r)], sp.tries_per_level);
 
   double mean = 0;
   for (int32_t k : tries) mean += k;

@@ -34,10 +34,6 @@ namespace {
 
 using hexnav::test::read_text;
 using hexnav::test::write_text;
-struct TempDir : hexnav::test::TempDir {
-  TempDir() : hexnav::test::TempDir("hexnav_test_cli_inspect") {}
-};
-
 // A square, a triangle and a box; dyadic coordinates, exact in float32, so
 // the touching cases below are exact.
 const char* const kMapText = R"({"format": "hexnav-map/1", "obstacles": [
@@ -46,31 +42,17 @@ const char* const kMapText = R"({"format": "hexnav-map/1", "obstacles": [
   {"outer": [[0.0625, 0.75], [0.3125, 0.75], [0.3125, 0.875], [0.0625, 0.875]]}
 ], "meta": {}})";
 
-struct Run {
-  int code = -1;
-  std::string out, err;
+using hexnav::test::Run;
+
+// A temporary directory holding the test map as map.json.
+struct MapDir : hexnav::test::TempDir {
+  const std::string map_file;
+  MapDir() : TempDir("hexnav_test_cli_inspect"), map_file(file("map.json")) { write_text(map_file, kMapText); }
 };
 
-std::string quoted(const std::string& arg) {
-  std::string q = "'";
-  for (char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
 // Runs the hexnav program with `args`, `input` on its stdin.
-Run hexnav_cli(const TempDir& dir, const std::vector<std::string>& args, const std::string& input = "") {
-  static int counter = 0;
-  const std::string stem = dir.file("run" + std::to_string(counter++));
-  write_text(stem + ".in", input);
-  std::string command = quoted(HEXNAV_CLI);
-  for (const std::string& a : args) command += " " + quoted(a);
-  command += " < " + quoted(stem + ".in") + " > " + quoted(stem + ".out") + " 2> " + quoted(stem + ".err");
-  const int status = std::system(command.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_text(stem + ".out");
-  r.err = read_text(stem + ".err");
-  return r;
+Run hexnav_cli(const MapDir& dir, const std::vector<std::string>& args, const std::string& input = "") {
+  return hexnav::test::run_program(HEXNAV_CLI, dir, args, input);
 }
 
 // The floats of a nested JSON array, row-major, after checking its shape.
@@ -119,9 +101,8 @@ void check_usage_error(const Run& r, const std::string& message) {
 }  // namespace
 
 TEST_CASE("hexnav observe prints the HEX observation that build_hex_observation writes", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const PreparedMap prepared = prepare_map(load_map(map_file));
   const MapView view = view_of(prepared);
   const Vec2 agent{0.125f, 0.25f}, goal{0.875f, 0.75f};
@@ -164,9 +145,8 @@ TEST_CASE("hexnav observe prints the HEX observation that build_hex_observation 
 }
 
 TEST_CASE("hexnav observe --indices names the map triangles that HEX kept", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const PreparedMap prepared = prepare_map(load_map(map_file));
   const Run r = hexnav_cli(dir, {"observe", "--map", map_file, "--agent", "0.125", "0.25", "--goal", "0.875", "0.75",
                                  "--M", "4", "--K", "8", "--indices"});
@@ -193,9 +173,8 @@ TEST_CASE("hexnav observe --indices names the map triangles that HEX kept", "[cl
 }
 
 TEST_CASE("hexnav observe prints TRIS and RASTER observations as their builders write them", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const PreparedMap prepared = prepare_map(load_map(map_file));
   const MapView view = view_of(prepared);
   const Vec2 agent{0.125f, 0.25f}, goal{0.875f, 0.75f};
@@ -239,9 +218,8 @@ TEST_CASE("hexnav observe prints TRIS and RASTER observations as their builders 
 }
 
 TEST_CASE("hexnav observe rejects impossible inputs with a message", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const auto observe = [&](const std::vector<std::string>& extra, const char* agent_x = "0.125") {
     std::vector<std::string> args = {"observe", "--map", map_file, "--agent", agent_x, "0.25", "--goal", "0.875", "0.75"};
     args.insert(args.end(), extra.begin(), extra.end());
@@ -278,9 +256,8 @@ TEST_CASE("hexnav observe rejects impossible inputs with a message", "[cli]") {
 }
 
 TEST_CASE("hexnav collide agrees with EmbreeCollider, touching and leaving D included", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const PreparedMap prepared = prepare_map(load_map(map_file));
   const EmbreeCollider collider(prepared);
 
@@ -327,9 +304,8 @@ TEST_CASE("hexnav collide agrees with EmbreeCollider, touching and leaving D inc
 }
 
 TEST_CASE("hexnav collide names the segment of malformed input", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   struct Case {
     const char* input;
     const char* message;
@@ -361,9 +337,8 @@ TEST_CASE("hexnav collide names the segment of malformed input", "[cli]") {
 }
 
 TEST_CASE("hexnav rollout draws one episode as PNG and prints its outcome", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
 
   const std::string straight = dir.file("straight.png");
   const Run a = hexnav_cli(dir, {"rollout", "--map", map_file, "--policy", "straight", "--size", "200", "-o", straight});
@@ -392,9 +367,8 @@ TEST_CASE("hexnav rollout draws one episode as PNG and prints its outcome", "[cl
 }
 
 TEST_CASE("hexnav rollout rejects bad flags without writing a picture", "[cli]") {
-  TempDir dir;
-  const std::string map_file = dir.file("map.json");
-  write_text(map_file, kMapText);
+  const MapDir dir;
+  const std::string& map_file = dir.map_file;
   const std::string out = dir.file("out.png");
   check_usage_error(hexnav_cli(dir, {"rollout", "--map", map_file, "--policy", "greedy", "-o", out}), "--policy");
   check_usage_error(hexnav_cli(dir, {"rollout", "--map", map_file, "--policy", "random", "--steps", "0", "-o", out}),

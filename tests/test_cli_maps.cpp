@@ -30,29 +30,10 @@ struct TempDir : hexnav::test::TempDir {
   TempDir() : hexnav::test::TempDir("hexnav_test_cli_maps") {}
 };
 
-std::string quoted(const std::string& arg) {
-  std::string q = "'";
-  for (char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
+using hexnav::test::Run;
 
 Run hexnav_maps(const TempDir& dir, const std::vector<std::string>& args) {
-  static int counter = 0;
-  const std::string stem = dir.file("run" + std::to_string(counter++));
-  std::string command = quoted(HEXNAV_CLI);
-  for (const std::string& a : args) command += " " + quoted(a);
-  command += " < /dev/null > " + quoted(stem + ".out") + " 2> " + quoted(stem + ".err");
-  const int status = std::system(command.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_text(stem + ".out");
-  r.err = read_text(stem + ".err");
-  return r;
+  return hexnav::test::run_program(HEXNAV_CLI, dir, args);
 }
 
 using hexnav::test::is_png;

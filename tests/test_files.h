@@ -1,11 +1,14 @@
 #pragma once
 // File helpers shared by the tests that write maps and run the CLI.
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace hexnav::test {
 
@@ -42,6 +45,37 @@ inline std::string read_text(const std::string& path) {
 inline bool is_png(const std::string& path) {
   const std::string bytes = read_text(path);
   return bytes.size() > 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+}
+
+// The argument in single quotes for /bin/sh.
+inline std::string shell_quoted(const std::string& arg) {
+  std::string q = "'";
+  for (char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+struct Run {
+  int code = -1;  // exit status, -1 if the program did not exit normally
+  std::string out, err;
+};
+
+// Runs `program` with `args` and `input` on its stdin; its output goes
+// through files in `dir`.
+inline Run run_program(const std::string& program, const TempDir& dir, const std::vector<std::string>& args,
+                       const std::string& input = "") {
+  static int counter = 0;
+  const std::string stem = dir.file("run" + std::to_string(counter++));
+  write_text(stem + ".in", input);
+  std::string command = shell_quoted(program);
+  for (const std::string& a : args) command += " " + shell_quoted(a);
+  command += " < " + shell_quoted(stem + ".in") + " > " + shell_quoted(stem + ".out") + " 2> " +
+             shell_quoted(stem + ".err");
+  const int status = std::system(command.c_str());
+  Run r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = read_text(stem + ".out");
+  r.err = read_text(stem + ".err");
+  return r;
 }
 
 }  // namespace hexnav::test

@@ -154,18 +154,24 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
 // frame needs |g - x| > 0). When every level runs out, the map's fallback
 // pair is used. `blocked(p, q)` is the backend's segment query. This is the
 // sequential form; the CUDA backend runs the same tries 32 at a time
-// (kernels/env_step_kernel.cuh) and takes the first that passes.
+// (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
+// where given, receives the number of tries made (all of them when the
+// fallback pair is used).
 template <class Blocked>
 HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, float t,
-                                      const StepParams& sp, const Blocked& blocked) {
+                                      const StepParams& sp, const Blocked& blocked, int32_t* tries = nullptr) {
   const SamplerPlan plan = sampler_plan(rng, episode, t);
   for (int32_t level = 0; level < kSamplerLevels; ++level) {
     for (int32_t i = 0; i < sp.tries_per_level; ++i) {
       StartGoal sg;
-      const uint32_t attempt = uint32_t(level * sp.tries_per_level + i);
-      if (try_start_goal(m, rng, episode, level, attempt, plan, sp.clearance, blocked, &sg)) return sg;
+      const int32_t attempt = level * sp.tries_per_level + i;
+      if (try_start_goal(m, rng, episode, level, uint32_t(attempt), plan, sp.clearance, blocked, &sg)) {
+        if (tries) *tries = attempt + 1;
+        return sg;
+      }
     }
   }
+  if (tries) *tries = kSamplerLevels * sp.tries_per_level;
   return {m.fallback_start, m.fallback_goal};
 }
 

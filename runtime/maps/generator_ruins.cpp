@@ -55,12 +55,7 @@ Ring broken_wall(const std::vector<Vec2d>& line, double hw, double grain, GenRng
     corner.push_back(i + 1 < line.size() ? 1 : 0);
   }
   const size_t n = pts.size();
-  std::vector<Vec2d> normal(n - 1);
-  for (size_t i = 0; i + 1 < n; ++i) {
-    const Vec2d d = pts[i + 1] - pts[i];
-    const double len = std::sqrt(norm2(d));
-    normal[i] = {-d.y / len, d.x / len};
-  }
+  const std::vector<Vec2d> normal = segment_normals(pts);
   std::vector<double> wl(n, hw), wr(n, hw);
   for (size_t i = 0; i < n; ++i) {
     if (corner[i]) continue;

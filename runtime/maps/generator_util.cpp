@@ -92,14 +92,19 @@ Ring radial_ring(double cx, double cy, const std::vector<double>& angles,
   return r;
 }
 
-Ring thick_polyline(const std::vector<Vec2d>& pts, double hw) {
-  const size_t n = pts.size();
-  std::vector<Vec2d> normal(n - 1);
-  for (size_t i = 0; i + 1 < n; ++i) {
+std::vector<Vec2d> segment_normals(const std::vector<Vec2d>& pts) {
+  std::vector<Vec2d> normal(pts.size() - 1);
+  for (size_t i = 0; i + 1 < pts.size(); ++i) {
     const Vec2d d = pts[i + 1] - pts[i];
     const double len = std::sqrt(norm2(d));
     normal[i] = {-d.y / len, d.x / len};
   }
+  return normal;
+}
+
+Ring thick_polyline(const std::vector<Vec2d>& pts, double hw) {
+  const size_t n = pts.size();
+  const std::vector<Vec2d> normal = segment_normals(pts);
   std::vector<Vec2d> off(n);
   for (size_t i = 0; i < n; ++i) {
     if (i == 0) {

@@ -70,6 +70,8 @@ Ring rect_ring(double x0, double y0, double x1, double y1);
 Polygon rect_polygon(double x0, double y0, double x1, double y1);
 // Ring through (cx + r_i cos t_i, cy + r_i sin t_i) for the given angles and radii.
 Ring radial_ring(double cx, double cy, const std::vector<double>& angles, const std::vector<double>& radii);
+// The left unit normal of each segment of a polyline (n points, n - 1 normals).
+std::vector<Vec2d> segment_normals(const std::vector<Vec2d>& pts);
 // A polyline of half-width hw as a polygon, mitre joins, flat ends.
 Ring thick_polyline(const std::vector<Vec2d>& pts, double hw);
 // Rotates p about c by (cos a, sin a).
