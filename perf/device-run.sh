@@ -10,10 +10,33 @@ mkdir -p "$OUT"
 stages=${*:-build tests sanitize python bench}
 has() { [[ " $stages " == *" $1 "* ]]; }
 # The device tool returns at most 8 files: at the end the logs go into one
-# archive (a run cut short leaves them loose).
+# archive, also when the run is stopped by a signal.
 pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/null) || true; }
+summary() {
+  echo
+  echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
+  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench; do
+    [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
+  done
+  if [[ -f $OUT/bench.json ]]; then
+    python3 - "$OUT/bench.json" <<'PY'
+import json, sys
+rows = json.load(open(sys.argv[1]))
+print(f"{'dev':5} {'B':>7} {'thr':>4} {'step/s':>10} {'graph/s':>10} {'bound':>10} {'step+hex/s':>11} {'hex/s':>10} {'hex%bw':>7} {'tris/s':>10} {'raster/s':>10} {'B/env':>9}")
+for r in rows:
+    g = lambda k: r.get(k, 0.0)
+    print(f"{r['device']:5} {r['B']:>7} {r.get('threads','-'):>4} {g('step_env_steps_per_s'):>10.3g} {g('step_env_steps_per_s_graph'):>10.3g} "
+          f"{g('step_bound_env_steps_per_s'):>10.3g} {g('step_hex_env_steps_per_s'):>11.3g} {g('hex_obs_per_s'):>10.3g} "
+          f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
+PY
+  fi
+  pack_logs
+}
 declare -A result
 t_start=$(date +%s)
+# A run cut short from outside (`timeout 570 perf/device-run.sh`: the tool's
+# own limit leaves no time to tidy up) still prints its table and packs.
+trap 'echo "stopped by a signal after $(( $(date +%s) - t_start )) s"; summary; exit 124' TERM INT
 
 if [[ -f .devdeps/env.sh ]]; then source .devdeps/env.sh; fi
 export PATH=/usr/local/cuda/bin:$PATH
@@ -83,21 +106,4 @@ if has bench; then
     2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
 fi
 
-echo
-echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench; do
-  [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
-done
-if [[ -f $OUT/bench.json ]]; then
-  python3 - "$OUT/bench.json" <<'PY'
-import json, sys
-rows = json.load(open(sys.argv[1]))
-print(f"{'dev':5} {'B':>7} {'thr':>4} {'step/s':>10} {'graph/s':>10} {'bound':>10} {'step+hex/s':>11} {'hex/s':>10} {'hex%bw':>7} {'tris/s':>10} {'raster/s':>10} {'B/env':>9}")
-for r in rows:
-    g = lambda k: r.get(k, 0.0)
-    print(f"{r['device']:5} {r['B']:>7} {r.get('threads','-'):>4} {g('step_env_steps_per_s'):>10.3g} {g('step_env_steps_per_s_graph'):>10.3g} "
-          f"{g('step_bound_env_steps_per_s'):>10.3g} {g('step_hex_env_steps_per_s'):>11.3g} {g('hex_obs_per_s'):>10.3g} "
-          f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
-PY
-fi
-pack_logs
+summary

@@ -121,6 +121,9 @@ TEST_CASE("every kernel runs clean on a small batch", "[gpu][sanitize]") {
   for (ObsKind obs : {ObsKind::hex, ObsKind::tris, ObsKind::raster}) {
     EnvConfig c = small_config(33, obs);
     c.budget = parse_budget("simple");
+    // t = 1 on the HEX pass: the reset warps run later rounds and levels
+    // (ballot, shuffles) under synccheck, not only their first round.
+    if (obs == ObsKind::hex) c.reset.fixed_difficulty = 1.0f;
     auto env = make_batch_env(c);
     std::vector<float> a(66);
     test::DeviceFloats d_a(a.size());
