@@ -3,6 +3,7 @@
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
 #   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all)
+#   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-$PWD/build/device-out}
@@ -41,7 +42,9 @@ trap 'echo "stopped by a signal after $(( $(date +%s) - t_start )) s"; summary; 
 if [[ -f .devdeps/env.sh ]]; then source .devdeps/env.sh; fi
 export PATH=/usr/local/cuda/bin:$PATH
 jobs=$(nproc)
-build=build/gpu
+# BUILD_DIR: binaries built elsewhere (perf/prebuild.sh), so a call spends
+# no device time compiling; the Python module is still built here.
+build=${BUILD_DIR:-build/gpu}
 
 if has build; then
   torch_prefix=$(python3 -c 'import torch; print(torch.utils.cmake_prefix_path)' 2>/dev/null || true)
