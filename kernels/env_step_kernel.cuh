@@ -96,9 +96,7 @@ __device__ StartGoal sample_start_goal_warp(const MapView& m, const RngStream& r
     for (int32_t first_try = 0; first_try < sp.tries_per_level; first_try += kWarpSize) {
       const int32_t i = first_try + lane;
       StartGoal sg{};
-      const bool passed = i < sp.tries_per_level &&
-                          try_start_goal(m, rng, episode, level, uint32_t(level * sp.tries_per_level + i), plan,
-                                         sp.clearance, blocked, &sg);
+      const bool passed = i < sp.tries_per_level && try_start_goal(m, rng, episode, level, i, plan, sp, blocked, &sg);
       const unsigned lanes = __ballot_sync(kAll, passed);
       if (lanes) {
         const int winner = __ffs(lanes) - 1;

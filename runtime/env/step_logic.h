@@ -122,14 +122,16 @@ HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float
 
 constexpr int32_t kSamplerLevels = 5;
 
-// Try `attempt` (= level * tries_per_level + i) of the reset sampler: draws
-// its start and goal into *out and says whether they meet the constraints
-// of `level`. A pure function of its arguments, so tries can run in any
-// order or in parallel; the sampler's answer is the first try that passes.
+// Try i of `level` of the reset sampler (its attempt counter, which keys
+// the draws, is level * tries_per_level + i): draws its start and goal into
+// *out and says whether they meet the constraints of `level`. A pure
+// function of its arguments, so tries can run in any order or in parallel;
+// the sampler's answer is the first try that passes.
 template <class Blocked>
-HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level,
-                              uint32_t attempt, const SamplerPlan& plan, float clearance, const Blocked& blocked,
+HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
+                              const SamplerPlan& plan, const StepParams& sp, const Blocked& blocked,
                               StartGoal* out) {
+  const uint32_t attempt = uint32_t(level * sp.tries_per_level + i);
   const bool no_sight = plan.want_no_sight && level < 1;
   const bool periphery = plan.want_periphery && level < 2;
   const bool upper = level < 3, lower = level < 4;
@@ -142,7 +144,7 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
   const float d = sqrtf(dx * dx + dy * dy);
   if (upper && !(d <= plan.d_hi)) return false;
   if (lower && !(d >= plan.d_lo)) return false;
-  if (!has_clearance(m, s, clearance) || !has_clearance(m, g, clearance)) return false;
+  if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) return false;
   if (no_sight && !blocked(s, g)) return false;
   return true;
 }
@@ -164,9 +166,8 @@ HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, ui
   for (int32_t level = 0; level < kSamplerLevels; ++level) {
     for (int32_t i = 0; i < sp.tries_per_level; ++i) {
       StartGoal sg;
-      const int32_t attempt = level * sp.tries_per_level + i;
-      if (try_start_goal(m, rng, episode, level, uint32_t(attempt), plan, sp.clearance, blocked, &sg)) {
-        if (tries) *tries = attempt + 1;
+      if (try_start_goal(m, rng, episode, level, i, plan, sp, blocked, &sg)) {
+        if (tries) *tries = level * sp.tries_per_level + i + 1;
         return sg;
       }
     }
