@@ -82,24 +82,67 @@ __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t 
 constexpr int32_t kWarpSize = 32;
 constexpr int32_t kResetThreads = 128;
 
+// Which of the lanes in `candidates` hold a blocked segment start-goal
+// (segment_blocked_grid's answer): the rows of all their segments' cells
+// (SegmentCells), numbered one after another over the candidates, are split
+// over the lanes, so a round waits for about total rows / 32 rows rather
+// than for its longest line-of-sight walk, and the lanes do not diverge
+// over walks of different lengths. Called by all 32 lanes together; every
+// lane gets the answer.
+__device__ inline unsigned warp_blocked_lanes(const MapView& m, unsigned candidates, const StartGoal& mine,
+                                             int32_t lane) {
+  constexpr unsigned kAll = 0xffffffffu;
+  const bool candidate = (candidates >> lane) & 1u;
+  const bool inside = candidate && segment_inside_domain(mine.start, mine.goal);
+  const unsigned outside = __ballot_sync(kAll, candidate && !inside);  // leaving D is blocked
+  const int32_t rows = inside ? SegmentCells(mine.start, mine.goal, m.grid_cells).rows() : 0;
+  int32_t end = rows;  // inclusive prefix sum of the rows over the lanes
+  for (int32_t d = 1; d < kWarpSize; d <<= 1) {
+    const int32_t v = __shfl_up_sync(kAll, end, d);
+    if (lane >= d) end += v;
+  }
+  const int32_t begin = end - rows, total = __shfl_sync(kAll, end, kWarpSize - 1);
+  unsigned found = 0;
+  for (int32_t base = 0; base < total; base += kWarpSize) {
+    const int32_t f = base + lane;  // this lane's row, counted over all candidates
+    int32_t k = 0;                  // the candidate whose rows hold f: the last lane with begin <= f
+    for (int32_t step = kWarpSize / 2; step > 0; step >>= 1) {
+      if (__shfl_sync(kAll, begin, k + step) <= f) k += step;
+    }
+    const int32_t first = __shfl_sync(kAll, begin, k);
+    const Vec2 p{__shfl_sync(kAll, mine.start.x, k), __shfl_sync(kAll, mine.start.y, k)};
+    const Vec2 q{__shfl_sync(kAll, mine.goal.x, k), __shfl_sync(kAll, mine.goal.y, k)};
+    if (f < total) {
+      const SegmentCells cells(p, q, m.grid_cells);
+      if (segment_meets_row(m, cells, cells.box.i0 + (f - first))) found |= 1u << k;
+    }
+  }
+  return outside | __reduce_or_sync(kAll, found);
+}
+
 // The reset sampler with one warp per reset: the lanes run 32 consecutive
-// tries of a level at once, and the lowest lane that passed holds the first
-// passing try, so the start and goal are those of the sequential
-// sample_start_goal (step_logic.h) bit for bit. Tries beyond the winner are
-// wasted work, never a different answer. Called by all 32 lanes together.
-template <class Blocked>
-__device__ StartGoal sample_start_goal_warp(const MapView& m, const RngStream& rng, uint32_t episode, float t,
-                                            const StepParams& sp, const Blocked& blocked, int32_t lane) {
+// tries of a level at once (check_try), then share the line-of-sight tests
+// of the tries that need one and could still come first; the lowest lane
+// that passed holds the first passing try, so the start and goal are those
+// of the sequential sample_start_goal (step_logic.h) bit for bit. Tries
+// beyond the winner are wasted work, never a different answer. Called by
+// all 32 lanes together.
+__device__ inline StartGoal sample_start_goal_warp(const MapView& m, const RngStream& rng, uint32_t episode,
+                                                   float t, const StepParams& sp, int32_t lane) {
   constexpr unsigned kAll = 0xffffffffu;
   const SamplerPlan plan = sampler_plan(rng, episode, t);
   for (int32_t level = 0; level < kSamplerLevels; ++level) {
     for (int32_t first_try = 0; first_try < sp.tries_per_level; first_try += kWarpSize) {
       const int32_t i = first_try + lane;
       StartGoal sg{};
-      const bool passed = i < sp.tries_per_level && try_start_goal(m, rng, episode, level, i, plan, sp, blocked, &sg);
-      const unsigned lanes = __ballot_sync(kAll, passed);
-      if (lanes) {
-        const int winner = __ffs(lanes) - 1;
+      const TryCheck c =
+          i < sp.tries_per_level ? check_try(m, rng, episode, level, i, plan, sp, &sg) : TryCheck::rejected;
+      unsigned passed = __ballot_sync(kAll, c == TryCheck::accepted);
+      unsigned pending = __ballot_sync(kAll, c == TryCheck::needs_blocked_sight);
+      if (passed) pending &= (passed & (0u - passed)) - 1u;  // only lanes below the first accepted one
+      if (pending) passed |= warp_blocked_lanes(m, pending, sg, lane);
+      if (passed) {
+        const int winner = __ffs(passed) - 1;
         return {{__shfl_sync(kAll, sg.start.x, winner), __shfl_sync(kAll, sg.start.y, winner)},
                 {__shfl_sync(kAll, sg.goal.x, winner), __shfl_sync(kAll, sg.goal.y, winner)}};
       }
@@ -122,9 +165,7 @@ __global__ void reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp, S
     const uint32_t episode = first ? 0u : s.episode[e] + 1u;
     const RngStream rng = reset_stream(sp, e);
     const ResetChoice c = choose_reset(rng, episode, r, pv, mean, sp);
-    const GridBlocked grid{pool.maps};
-    const StartGoal sg = sample_start_goal_warp(
-        pool.maps[c.slot], rng, episode, c.difficulty, sp, [&](Vec2 p, Vec2 q) { return grid(c.slot, p, q); }, lane);
+    const StartGoal sg = sample_start_goal_warp(pool.maps[c.slot], rng, episode, c.difficulty, sp, lane);
     if (lane == 0) {
       start_episode(s, e, episode, c, sg, pv);
       st.slot_used[c.slot] = 1;

@@ -35,39 +35,65 @@ struct MapView {
   Vec2 fallback_start, fallback_goal;
 };
 
+// The grid cells a segment's blocked test visits: the rows of the segment's
+// bounding box, and within row i only the columns of the segment's x-extent
+// in that row, widened by one cell against rounding, so a long segment
+// visits O(n) cells, not O(n^2). Candidates never decide: any superset of
+// the cells the segment touches gives the same answer.
+struct SegmentCells {
+  Vec2 p, q;
+  float ylo, yhi;
+  CellRange box;
+  int32_t n;
+
+  HEXNAV_HD SegmentCells(Vec2 p_, Vec2 q_, int32_t n_) : p(p_), q(q_), n(n_) {
+    const float xlo = p.x < q.x ? p.x : q.x, xhi = p.x < q.x ? q.x : p.x;
+    ylo = p.y < q.y ? p.y : q.y;
+    yhi = p.y < q.y ? q.y : p.y;
+    box = grid_cells_of_box(xlo, ylo, xhi, yhi, n);
+  }
+  HEXNAV_HD int32_t rows() const { return box.i1 - box.i0 + 1; }
+  // The columns [*j0, *j1] visited in row i (box.i0 <= i <= box.i1).
+  HEXNAV_HD void columns(int32_t i, int32_t* j0, int32_t* j1) const {
+    *j0 = box.j0;
+    *j1 = box.j1;
+    if (p.y == q.y) return;
+    const float band_lo = float(i) / float(n), band_hi = float(i + 1) / float(n);
+    const float y0 = band_lo > ylo ? band_lo : ylo, y1 = band_hi < yhi ? band_hi : yhi;
+    const float xa = p.x + (q.x - p.x) * ((y0 - p.y) / (q.y - p.y));
+    const float xb = p.x + (q.x - p.x) * ((y1 - p.y) / (q.y - p.y));
+    const int32_t ja = grid_coordinate(xa < xb ? xa : xb, n) - 1;
+    const int32_t jb = grid_coordinate(xa < xb ? xb : xa, n) + 1;
+    if (ja > *j0) *j0 = ja;
+    if (jb < *j1) *j1 = jb;
+  }
+};
+
+// The closed segment [p, q] meets an obstacle triangle listed in row i of
+// its cells (SegmentCells), decided by the shared predicate.
+HEXNAV_HD bool segment_meets_row(const MapView& m, const SegmentCells& cells, int32_t i) {
+  int32_t j0, j1;
+  cells.columns(i, &j0, &j1);
+  for (int32_t j = j0; j <= j1; ++j) {
+    const int32_t cell = i * m.grid_cells + j;
+    for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
+      const Triangle& t = m.triangles[m.cell_triangles[k]];
+      if (segment_meets_triangle(cells.p, cells.q, t.a, t.b, t.c)) return true;
+    }
+  }
+  return false;
+}
+
 // The closed segment [p, q] leaves D or meets an obstacle triangle, decided
 // by the shared predicate over the triangles listed in the grid cells the
 // segment passes through (the CUDA path; the CPU path finds candidates with
-// Embree and decides with the same predicate). Rows come from the segment's
-// bounding box; within a row only the columns of the segment's x-extent in
-// that row, widened by one cell against rounding, so a long line-of-sight
-// test visits O(n) cells, not O(n^2). Candidates never decide: any superset
-// of the touching triangles gives the same answer.
+// Embree and decides with the same predicate; the CUDA reset sampler splits
+// the rows over a warp's lanes).
 HEXNAV_HD bool segment_blocked_grid(const MapView& m, Vec2 p, Vec2 q) {
   if (!segment_inside_domain(p, q)) return true;
-  const int32_t n = m.grid_cells;
-  const float xlo = p.x < q.x ? p.x : q.x, xhi = p.x < q.x ? q.x : p.x;
-  const float ylo = p.y < q.y ? p.y : q.y, yhi = p.y < q.y ? q.y : p.y;
-  const CellRange r = grid_cells_of_box(xlo, ylo, xhi, yhi, n);
-  for (int32_t i = r.i0; i <= r.i1; ++i) {
-    int32_t j0 = r.j0, j1 = r.j1;
-    if (p.y != q.y) {
-      const float band_lo = float(i) / float(n), band_hi = float(i + 1) / float(n);
-      const float y0 = band_lo > ylo ? band_lo : ylo, y1 = band_hi < yhi ? band_hi : yhi;
-      const float xa = p.x + (q.x - p.x) * ((y0 - p.y) / (q.y - p.y));
-      const float xb = p.x + (q.x - p.x) * ((y1 - p.y) / (q.y - p.y));
-      const int32_t ja = grid_coordinate(xa < xb ? xa : xb, n) - 1;
-      const int32_t jb = grid_coordinate(xa < xb ? xb : xa, n) + 1;
-      if (ja > j0) j0 = ja;
-      if (jb < j1) j1 = jb;
-    }
-    for (int32_t j = j0; j <= j1; ++j) {
-      const int32_t cell = i * n + j;
-      for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
-        const Triangle& t = m.triangles[m.cell_triangles[k]];
-        if (segment_meets_triangle(p, q, t.a, t.b, t.c)) return true;
-      }
-    }
+  const SegmentCells cells(p, q, m.grid_cells);
+  for (int32_t i = cells.box.i0; i <= cells.box.i1; ++i) {
+    if (segment_meets_row(m, cells, i)) return true;
   }
   return false;
 }

@@ -122,15 +122,21 @@ HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float
 
 constexpr int32_t kSamplerLevels = 5;
 
+// What the checks of a try other than line of sight decided.
+enum class TryCheck : int32_t {
+  rejected,
+  accepted,
+  needs_blocked_sight,  // passes if the segment start-goal is blocked
+};
+
 // Try i of `level` of the reset sampler (its attempt counter, which keys
 // the draws, is level * tries_per_level + i): draws its start and goal into
-// *out and says whether they meet the constraints of `level`. A pure
-// function of its arguments, so tries can run in any order or in parallel;
-// the sampler's answer is the first try that passes.
-template <class Blocked>
-HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
-                              const SamplerPlan& plan, const StepParams& sp, const Blocked& blocked,
-                              StartGoal* out) {
+// *out and checks the constraints of `level`, all but line of sight, the
+// last and dearest, which it leaves to the caller. A pure function of its
+// arguments, so tries can run in any order or in parallel; the sampler's
+// answer is the first try that passes.
+HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
+                             const SamplerPlan& plan, const StepParams& sp, StartGoal* out) {
   const uint32_t attempt = uint32_t(level * sp.tries_per_level + i);
   const bool no_sight = plan.want_no_sight && level < 1;
   const bool periphery = plan.want_periphery && level < 2;
@@ -138,15 +144,24 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
   const Vec2 s = sample_free_point(m, rng.draw(RngPurpose::reset_start, episode, attempt));
   const Vec2 g = sample_free_point(m, rng.draw(RngPurpose::reset_goal, episode, attempt));
   *out = {s, g};
-  if (s == g) return false;
-  if (periphery && !(distance_to_border(s) <= 0.15f)) return false;
+  if (s == g) return TryCheck::rejected;
+  if (periphery && !(distance_to_border(s) <= 0.15f)) return TryCheck::rejected;
   const float dx = g.x - s.x, dy = g.y - s.y;
   const float d = sqrtf(dx * dx + dy * dy);
-  if (upper && !(d <= plan.d_hi)) return false;
-  if (lower && !(d >= plan.d_lo)) return false;
-  if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) return false;
-  if (no_sight && !blocked(s, g)) return false;
-  return true;
+  if (upper && !(d <= plan.d_hi)) return TryCheck::rejected;
+  if (lower && !(d >= plan.d_lo)) return TryCheck::rejected;
+  if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) return TryCheck::rejected;
+  return no_sight ? TryCheck::needs_blocked_sight : TryCheck::accepted;
+}
+
+// The whole try: check_try, then line of sight by `blocked(p, q)`, the
+// backend's segment query.
+template <class Blocked>
+HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
+                              const SamplerPlan& plan, const StepParams& sp, const Blocked& blocked,
+                              StartGoal* out) {
+  const TryCheck c = check_try(m, rng, episode, level, i, plan, sp, out);
+  return c == TryCheck::accepted || (c == TryCheck::needs_blocked_sight && blocked(out->start, out->goal));
 }
 
 // The reset sampler by difficulty t (DESIGN section 2). Rejection sampling,
@@ -155,7 +170,8 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
 // dropped in turn. Clearance is never dropped, nor start != goal (the ego
 // frame needs |g - x| > 0). When every level runs out, the map's fallback
 // pair is used. `blocked(p, q)` is the backend's segment query. This is the
-// sequential form; the CUDA backend runs the same tries 32 at a time
+// sequential form; the CUDA backend runs the same tries 32 at a time, one
+// per lane, shares their line-of-sight tests over the warp
 // (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
 // where given, receives the number of tries made (all of them when the
 // fallback pair is used).
