@@ -15,14 +15,25 @@ namespace hexnav {
 // a select rather than a jump, so the loop runs ceil(log2 n) times whatever
 // u is (no mispredicted branches on the CPU, no divergence between the lanes
 // of a warp sampling the same map on the GPU).
-HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
-  int32_t first = 0, len = n;
-  while (len > 1) {
+// pick_by_cdf of N draws u[0..N) at once into out[0..N): the searches
+// share one loop, so their loads overlap (the reset sampler's start and
+// goal: half the latency of two searches one after the other).
+template <int N>
+HEXNAV_HD void pick_by_cdf_n(const float* cdf, int32_t n, const float* u, int32_t* out) {
+  int32_t first[N];
+  for (int k = 0; k < N; ++k) first[k] = 0;
+  for (int32_t len = n; len > 1;) {
     const int32_t half = len / 2;
-    first = cdf[first + half - 1] <= u ? first + half : first;
+    for (int k = 0; k < N; ++k) first[k] = cdf[first[k] + half - 1] <= u[k] ? first[k] + half : first[k];
     len -= half;
   }
-  return first;
+  for (int k = 0; k < N; ++k) out[k] = first[k];
+}
+
+HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
+  int32_t i;
+  pick_by_cdf_n<1>(cdf, n, &u, &i);
+  return i;
 }
 
 // A uniform point of triangle (a, b, c) from two uniforms in [0, 1): fold

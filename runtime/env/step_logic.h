@@ -90,11 +90,16 @@ HEXNAV_HD int32_t choose_map_slot(const RngStream& rng, uint32_t episode, int32_
 
 // ---------------------------------------------------------- start and goal
 
-// A uniform point of free space from one draw.
-HEXNAV_HD Vec2 sample_free_point(const MapView& m, const RngWords& w) {
-  const int32_t t = pick_by_cdf(m.free_area_cdf, m.num_free, uniform01(w.w[0]));
-  const Triangle& f = m.free_triangles[t];
-  return point_in_triangle_at(f.a, f.b, f.c, uniform01(w.w[1]), uniform01(w.w[2]));
+// Two uniform points of free space from one draw each (a try's start and
+// goal; their area-table searches run together).
+HEXNAV_HD void sample_two_free_points(const MapView& m, const RngWords& w0, const RngWords& w1, Vec2* p0, Vec2* p1) {
+  const float u[2] = {uniform01(w0.w[0]), uniform01(w1.w[0])};
+  int32_t t[2];
+  pick_by_cdf_n<2>(m.free_area_cdf, m.num_free, u, t);
+  const Triangle& f0 = m.free_triangles[t[0]];
+  const Triangle& f1 = m.free_triangles[t[1]];
+  *p0 = point_in_triangle_at(f0.a, f0.b, f0.c, uniform01(w0.w[1]), uniform01(w0.w[2]));
+  *p1 = point_in_triangle_at(f1.a, f1.b, f1.c, uniform01(w1.w[1]), uniform01(w1.w[2]));
 }
 
 HEXNAV_HD float distance_to_border(Vec2 p) {
@@ -141,8 +146,9 @@ HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t ep
   const bool no_sight = plan.want_no_sight && level < 1;
   const bool periphery = plan.want_periphery && level < 2;
   const bool upper = level < 3, lower = level < 4;
-  const Vec2 s = sample_free_point(m, rng.draw(RngPurpose::reset_start, episode, attempt));
-  const Vec2 g = sample_free_point(m, rng.draw(RngPurpose::reset_goal, episode, attempt));
+  Vec2 s, g;
+  sample_two_free_points(m, rng.draw(RngPurpose::reset_start, episode, attempt),
+                         rng.draw(RngPurpose::reset_goal, episode, attempt), &s, &g);
   *out = {s, g};
   if (s == g) return TryCheck::rejected;
   if (periphery && !(distance_to_border(s) <= 0.15f)) return TryCheck::rejected;
