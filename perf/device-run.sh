@@ -2,8 +2,10 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all)
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), profile
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
+#   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
+#   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-$PWD/build/device-out}
@@ -16,7 +18,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench; do
+  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline profile; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -107,6 +109,23 @@ if has bench; then
     --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} \
     --cpu-envs ${BENCH_CPU_ENVS:-64,1024,8192} --cpu-threads ${BENCH_CPU_THREADS:-1,0} --json "$OUT/bench.json" \
     2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
+  if [[ -n ${BASELINE_BENCH:-} ]]; then
+    echo "== baseline: $BASELINE_BENCH"
+    timeout ${BENCH_TIMEOUT:-240} "$BASELINE_BENCH" --device cuda --seconds ${BENCH_SECONDS:-0.5} \
+      --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline.json" \
+      2>&1 | tee "$OUT/baseline.log" | grep -E "^cuda|^device" && result[baseline]=ok || result[baseline]=FAILED
+  fi
+fi
+
+if has profile; then
+  # Device time per kernel of the step (the clocks left alone: METHOD.md).
+  # Skips the first launches (warm-up), then averages PROFILE_COUNT.
+  timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --metrics gpu__time_duration.sum \
+    -k "regex:check_actions|step_envs|Select|Compact|finish_step|reset_envs|random_actions" \
+    --launch-skip ${PROFILE_SKIP:-600} --launch-count ${PROFILE_COUNT:-60} --print-summary per-kernel \
+    "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
+    >"$OUT/profile.log" 2>&1 && result[profile]=ok || result[profile]=FAILED
+  grep -E "^ +[A-Za-z_].*\(|gpu__time_duration" "$OUT/profile.log" | head -n 40
 fi
 
 summary
