@@ -83,18 +83,21 @@ constexpr int32_t kWarpSize = 32;
 constexpr int32_t kResetThreads = 128;
 
 // Which of the lanes in `candidates` hold a blocked segment start-goal
-// (segment_blocked_grid's answer): the rows of all their segments' cells
-// (SegmentCells), numbered one after another over the candidates, are split
-// over the lanes, so a round waits for about total rows / 32 rows rather
-// than for its longest line-of-sight walk, and the lanes do not diverge
-// over walks of different lengths. Called by all 32 lanes together; every
-// lane gets the answer.
+// (segment_blocked_grid's answer), as far as the caller needs it: the
+// rows of all their segments' cells (SegmentCells), numbered one after
+// another over the candidates in lane order, are walked 32 at a time, one
+// per lane, so a round waits for about its rows / 32 rather than for its
+// longest line-of-sight walk, and the lanes do not diverge over walks of
+// different lengths. The walk stops once the lowest candidate not yet
+// cleared (all rows walked, none blocked) is known to be blocked: the
+// caller takes the lowest lane, which that candidate then is. Called by
+// all 32 lanes together; every lane gets the answer.
 __device__ inline unsigned warp_blocked_lanes(const MapView& m, unsigned candidates, const StartGoal& mine,
                                              int32_t lane) {
   constexpr unsigned kAll = 0xffffffffu;
   const bool candidate = (candidates >> lane) & 1u;
   const bool inside = candidate && segment_inside_domain(mine.start, mine.goal);
-  const unsigned outside = __ballot_sync(kAll, candidate && !inside);  // leaving D is blocked
+  unsigned blocked = __ballot_sync(kAll, candidate && !inside);  // leaving D is blocked
   const int32_t rows = inside ? SegmentCells(mine.start, mine.goal, m.grid_cells).rows() : 0;
   int32_t end = rows;  // inclusive prefix sum of the rows over the lanes
   for (int32_t d = 1; d < kWarpSize; d <<= 1) {
@@ -102,8 +105,11 @@ __device__ inline unsigned warp_blocked_lanes(const MapView& m, unsigned candida
     if (lane >= d) end += v;
   }
   const int32_t begin = end - rows, total = __shfl_sync(kAll, end, kWarpSize - 1);
-  unsigned found = 0;
-  for (int32_t base = 0; base < total; base += kWarpSize) {
+  for (int32_t base = 0;; base += kWarpSize) {
+    const unsigned walked = __ballot_sync(kAll, candidate && end <= base);  // every row of these lanes tested
+    const unsigned open = candidates & ~(walked & ~blocked);
+    const unsigned lowest = open & (0u - open);
+    if (lowest == 0 || (lowest & blocked)) return blocked;
     const int32_t f = base + lane;  // this lane's row, counted over all candidates
     int32_t k = 0;                  // the candidate whose rows hold f: the last lane with begin <= f
     for (int32_t step = kWarpSize / 2; step > 0; step >>= 1) {
@@ -112,12 +118,13 @@ __device__ inline unsigned warp_blocked_lanes(const MapView& m, unsigned candida
     const int32_t first = __shfl_sync(kAll, begin, k);
     const Vec2 p{__shfl_sync(kAll, mine.start.x, k), __shfl_sync(kAll, mine.start.y, k)};
     const Vec2 q{__shfl_sync(kAll, mine.goal.x, k), __shfl_sync(kAll, mine.goal.y, k)};
+    bool hit = false;
     if (f < total) {
       const SegmentCells cells(p, q, m.grid_cells);
-      if (segment_meets_row(m, cells, cells.box.i0 + (f - first))) found |= 1u << k;
+      hit = segment_meets_row(m, cells, cells.box.i0 + (f - first));
     }
+    blocked |= __reduce_or_sync(kAll, hit ? 1u << k : 0u);
   }
-  return outside | __reduce_or_sync(kAll, found);
 }
 
 // The reset sampler with one warp per reset: the lanes run 32 consecutive

@@ -209,3 +209,31 @@ TEST_CASE("segments touching the border of D stay inside it, leaving it does not
   CHECK(segment_inside_domain({-0.1f, -0.1f}, {-0.1f, -0.1f}) == false);
   CHECK(segment_inside_domain({2.0f, 0.5f}, {0.5f, 0.5f}) == false);
 }
+
+TEST_CASE("segment_meets_triangle's shortcuts give the plain composition's answer", "[core]") {
+  // The plain composition: p in the triangle, or the segment meets an edge.
+  // On a 1/16 grid (touching, collinear and degenerate cases, degenerate
+  // triangles and points included) and on random floats.
+  auto plain = [](Vec2 p, Vec2 q, Vec2 a, Vec2 b, Vec2 c) {
+    return point_in_triangle(p, a, b, c) || segments_intersect(p, q, a, b) || segments_intersect(p, q, b, c) ||
+           segments_intersect(p, q, c, a);
+  };
+  Rng rng(11);
+  auto grid = [&]() { return float(int(rng.uniform() * 17)) / 16.0f; };
+  int met = 0, total = 0;
+  for (int i = 0; i < 400000; ++i, ++total) {
+    const bool on_grid = i % 2 == 0;
+    auto coord = [&]() { return on_grid ? grid() : rng.in(0, 1); };
+    const Vec2 a{coord(), coord()}, b{coord(), coord()};
+    const Vec2 c = rng.uniform() < 0.05 ? a : Vec2{coord(), coord()};
+    const Vec2 p{coord(), coord()};
+    const Vec2 q = rng.uniform() < 0.05 ? p : Vec2{coord(), coord()};
+    const bool expected = plain(p, q, a, b, c);
+    met += expected;
+    INFO("segment (" << p.x << ", " << p.y << ") - (" << q.x << ", " << q.y << "), triangle (" << a.x << ", "
+                     << a.y << ") (" << b.x << ", " << b.y << ") (" << c.x << ", " << c.y << ")");
+    REQUIRE(segment_meets_triangle(p, q, a, b, c) == expected);
+  }
+  CHECK(met > total / 10);
+  CHECK(total - met > total / 10);
+}

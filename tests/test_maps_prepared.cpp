@@ -9,6 +9,7 @@
 #include "core/grid.h"
 #include "core/predicates.h"
 #include "env/map_view.h"
+#include "maps/generators.h"
 #include "maps/map_io.h"
 #include "maps/prepared.h"
 
@@ -116,4 +117,43 @@ TEST_CASE("the fallback pair is two distinct points at the sampler's clearance",
   REQUIRE_FALSE(p.fallback_start == p.fallback_goal);
   REQUIRE(hexnav::has_clearance(v, p.fallback_start, float(hexnav::kSamplerClearance)));
   REQUIRE(hexnav::has_clearance(v, p.fallback_goal, float(hexnav::kSamplerClearance)));
+}
+
+TEST_CASE("has_clearance agrees with the distance to every triangle near obstacles and away from them", "[maps][prepared]") {
+  // The reference asks every triangle, with no grid and no box filter.
+  const PreparedMap p = hexnav::prepare_map(hexnav::generate_map("forest", 3, hexnav::parse_budget("complex")));
+  const hexnav::MapView v = hexnav::view_of(p);
+  const float clearance = float(hexnav::kSamplerClearance);
+  auto reference = [&](hexnav::Vec2 q) {
+    if (!(q.x >= clearance && q.x <= 1.0f - clearance && q.y >= clearance && q.y <= 1.0f - clearance)) return false;
+    const double c2 = double(clearance) * double(clearance);
+    for (const hexnav::Triangle& t : p.triangles) {
+      if (hexnav::point_in_triangle(q, t.a, t.b, t.c)) return false;
+      if (hexnav::point_segment_distance2(q, t.a, t.b) < c2 || hexnav::point_segment_distance2(q, t.b, t.c) < c2 ||
+          hexnav::point_segment_distance2(q, t.c, t.a) < c2) {
+        return false;
+      }
+    }
+    return true;
+  };
+  uint64_t state = 5;
+  auto uniform = [&]() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return float(double(state >> 40) * 0x1.0p-24);
+  };
+  int clear = 0, total = 0;
+  for (int i = 0; i < 40000; ++i, ++total) {
+    // half uniform over D, half within two clearances of a triangle corner
+    hexnav::Vec2 q{uniform(), uniform()};
+    if (i % 2) {
+      const hexnav::Triangle& t = p.triangles[std::size_t(uniform() * float(p.triangles.size()))];
+      q = {t.a.x + (uniform() - 0.5f) * 4 * clearance, t.a.y + (uniform() - 0.5f) * 4 * clearance};
+    }
+    const bool expected = reference(q);
+    clear += expected;
+    INFO("point (" << q.x << ", " << q.y << ")");
+    REQUIRE(hexnav::has_clearance(v, q, clearance) == expected);
+  }
+  CHECK(clear > total / 10);
+  CHECK(total - clear > total / 10);
 }

@@ -24,13 +24,10 @@ HEXNAV_HD bool in_box(Vec2 p, Vec2 a, Vec2 b) {
   return p.x >= lox && p.x <= hix && p.y >= loy && p.y <= hiy;
 }
 
-// Closed segments [p, q] and [a, b] share at least one point (touching and
-// collinear overlap included).
-HEXNAV_HD bool segments_intersect(Vec2 p, Vec2 q, Vec2 a, Vec2 b) {
-  const int o1 = sign_of(orient2d(p, q, a));
-  const int o2 = sign_of(orient2d(p, q, b));
-  const int o3 = sign_of(orient2d(a, b, p));
-  const int o4 = sign_of(orient2d(a, b, q));
+// Closed segments [p, q] and [a, b] share at least one point, from the signs
+// o1 = orient(p, q, a), o2 = orient(p, q, b), o3 = orient(a, b, p) and
+// o4 = orient(a, b, q) (touching and collinear overlap included).
+HEXNAV_HD bool segments_intersect_by_signs(int o1, int o2, int o3, int o4, Vec2 p, Vec2 q, Vec2 a, Vec2 b) {
   if (o1 * o2 < 0 && o3 * o4 < 0) return true;
   if (o1 == 0 && in_box(a, p, q)) return true;
   if (o2 == 0 && in_box(b, p, q)) return true;
@@ -39,24 +36,54 @@ HEXNAV_HD bool segments_intersect(Vec2 p, Vec2 q, Vec2 a, Vec2 b) {
   return false;
 }
 
-// p lies in the closed triangle (a, b, c) of either orientation. A degenerate
-// (collinear) triangle has no interior: the point must lie on one of its edges.
-HEXNAV_HD bool point_in_triangle(Vec2 p, Vec2 a, Vec2 b, Vec2 c) {
-  const int s = sign_of(orient2d(a, b, c));
+HEXNAV_HD bool segments_intersect(Vec2 p, Vec2 q, Vec2 a, Vec2 b) {
+  return segments_intersect_by_signs(sign_of(orient2d(p, q, a)), sign_of(orient2d(p, q, b)),
+                                     sign_of(orient2d(a, b, p)), sign_of(orient2d(a, b, q)), p, q, a, b);
+}
+
+// p lies in the closed triangle (a, b, c) of either orientation, from the
+// signs s = orient(a, b, c), sab = orient(a, b, p), sbc = orient(b, c, p)
+// and sca = orient(c, a, p). A degenerate (collinear) triangle has no
+// interior: the point must lie on one of its edges.
+HEXNAV_HD bool point_in_triangle_by_signs(int s, int sab, int sbc, int sca, Vec2 p, Vec2 a, Vec2 b, Vec2 c) {
   if (s == 0) {
-    return (sign_of(orient2d(a, b, p)) == 0 && in_box(p, a, b)) ||
-           (sign_of(orient2d(b, c, p)) == 0 && in_box(p, b, c)) ||
-           (sign_of(orient2d(c, a, p)) == 0 && in_box(p, c, a));
+    return (sab == 0 && in_box(p, a, b)) || (sbc == 0 && in_box(p, b, c)) || (sca == 0 && in_box(p, c, a));
   }
-  return sign_of(orient2d(a, b, p)) * s >= 0 && sign_of(orient2d(b, c, p)) * s >= 0 &&
-         sign_of(orient2d(c, a, p)) * s >= 0;
+  return sab * s >= 0 && sbc * s >= 0 && sca * s >= 0;
+}
+
+HEXNAV_HD bool point_in_triangle(Vec2 p, Vec2 a, Vec2 b, Vec2 c) {
+  return point_in_triangle_by_signs(sign_of(orient2d(a, b, c)), sign_of(orient2d(a, b, p)),
+                                    sign_of(orient2d(b, c, p)), sign_of(orient2d(c, a, p)), p, a, b, c);
+}
+
+// The bounding boxes of segment [p, q] and triangle (a, b, c) are disjoint,
+// so the two share no point (comparisons only: exact).
+HEXNAV_HD bool boxes_apart(Vec2 p, Vec2 q, Vec2 a, Vec2 b, Vec2 c) {
+  const float sx0 = p.x < q.x ? p.x : q.x, sx1 = p.x < q.x ? q.x : p.x;
+  const float sy0 = p.y < q.y ? p.y : q.y, sy1 = p.y < q.y ? q.y : p.y;
+  return (sx1 < a.x && sx1 < b.x && sx1 < c.x) || (sx0 > a.x && sx0 > b.x && sx0 > c.x) ||
+         (sy1 < a.y && sy1 < b.y && sy1 < c.y) || (sy0 > a.y && sy0 > b.y && sy0 > c.y);
 }
 
 // The closed segment [p, q] meets the closed triangle (a, b, c): its interior
-// or its boundary. This is the blocked test of DESIGN section 2.
+// or its boundary. This is the blocked test of DESIGN section 2: p in the
+// triangle, or [p, q] meets one of its edges. Two exact shortcuts decide
+// the common cases first: disjoint bounding boxes, and all three corners
+// strictly on one side of the line pq (then neither p, a point of that
+// line, lies in the triangle, nor does the segment meet an edge). The rest
+// evaluates each orientation once: 10, not the 16 of the separate tests,
+// with the same arguments in the same order, so the same values.
 HEXNAV_HD bool segment_meets_triangle(Vec2 p, Vec2 q, Vec2 a, Vec2 b, Vec2 c) {
-  return point_in_triangle(p, a, b, c) || segments_intersect(p, q, a, b) ||
-         segments_intersect(p, q, b, c) || segments_intersect(p, q, c, a);
+  if (boxes_apart(p, q, a, b, c)) return false;
+  const int pqa = sign_of(orient2d(p, q, a)), pqb = sign_of(orient2d(p, q, b)), pqc = sign_of(orient2d(p, q, c));
+  if (pqa != 0 && pqa == pqb && pqb == pqc) return false;
+  const int abp = sign_of(orient2d(a, b, p)), bcp = sign_of(orient2d(b, c, p)), cap = sign_of(orient2d(c, a, p));
+  if (point_in_triangle_by_signs(sign_of(orient2d(a, b, c)), abp, bcp, cap, p, a, b, c)) return true;
+  const int abq = sign_of(orient2d(a, b, q)), bcq = sign_of(orient2d(b, c, q)), caq = sign_of(orient2d(c, a, q));
+  return segments_intersect_by_signs(pqa, pqb, abp, abq, p, q, a, b) ||
+         segments_intersect_by_signs(pqb, pqc, bcp, bcq, p, q, b, c) ||
+         segments_intersect_by_signs(pqc, pqa, cap, caq, p, q, c, a);
 }
 
 // The closed segment [p, q] stays inside the closed domain D = [0,1]^2. D is

@@ -109,8 +109,23 @@ HEXNAV_HD double point_segment_distance2(Vec2 p, Vec2 a, Vec2 b) {
   return dx * dx + dy * dy;
 }
 
+// A lower bound on the distance from p to triangle t: how far p lies outside
+// the triangle's bounding box along x or y (<= 0 inside the box).
+HEXNAV_HD double box_gap(Vec2 p, const Triangle& t) {
+  const float lox = t.a.x < t.b.x ? (t.a.x < t.c.x ? t.a.x : t.c.x) : (t.b.x < t.c.x ? t.b.x : t.c.x);
+  const float hix = t.a.x > t.b.x ? (t.a.x > t.c.x ? t.a.x : t.c.x) : (t.b.x > t.c.x ? t.b.x : t.c.x);
+  const float loy = t.a.y < t.b.y ? (t.a.y < t.c.y ? t.a.y : t.c.y) : (t.b.y < t.c.y ? t.b.y : t.c.y);
+  const float hiy = t.a.y > t.b.y ? (t.a.y > t.c.y ? t.a.y : t.c.y) : (t.b.y > t.c.y ? t.b.y : t.c.y);
+  const double gx = double(lox) - p.x > double(p.x) - hix ? double(lox) - p.x : double(p.x) - hix;
+  const double gy = double(loy) - p.y > double(p.y) - hiy ? double(loy) - p.y : double(p.y) - hiy;
+  return gx > gy ? gx : gy;
+}
+
 // p is at distance >= clearance from the border of D and from every obstacle
-// triangle (and inside none).
+// triangle (and inside none). A triangle whose bounding box lies more than
+// the clearance away is skipped: it can neither hold p nor come that close,
+// and the 0.1 % margin is far above the rounding of the distances in double,
+// so skipping never changes the answer.
 HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
   if (!(p.x >= clearance && p.x <= 1.0f - clearance && p.y >= clearance &&
         p.y <= 1.0f - clearance)) {
@@ -124,6 +139,7 @@ HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
       const int32_t cell = i * m.grid_cells + j;
       for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
         const Triangle& t = m.triangles[m.cell_triangles[k]];
+        if (box_gap(p, t) > 1.001 * double(clearance)) continue;
         if (point_in_triangle(p, t.a, t.b, t.c)) return false;
         if (point_segment_distance2(p, t.a, t.b) < c2 || point_segment_distance2(p, t.b, t.c) < c2 ||
             point_segment_distance2(p, t.c, t.a) < c2) {
