@@ -108,10 +108,9 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.select_temp_bytes = reset_select_temp_bytes(int32_t(B));
     m_scratch.emplace_back(m_st.select_temp_bytes);
     m_st.select_temp = m_scratch.back().ptr;
-    int sm_count = 0, threads_per_sm = 0;
+    int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
-    HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&threads_per_sm, cudaDevAttrMaxThreadsPerMultiProcessor, m_device));
-    m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count, threads_per_sm);
+    m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);
     m_scratch.emplace_back(size_t(m_pool.size()));
     m_st.slot_used = m_scratch.back().as<uint8_t>();
     m_scratch.emplace_back(size_t(m_pool.size()) * 4);

@@ -35,11 +35,12 @@ size_t reset_select_temp_bytes(int32_t B) {
   return bytes;
 }
 
-int32_t reset_blocks_for(int32_t B, int32_t sm_count, int32_t threads_per_sm) {
-  const int64_t warps_per_block = kResetThreads / kWarpSize;
-  const int64_t needed = (int64_t(B) + warps_per_block - 1) / warps_per_block;
-  const int64_t full = int64_t(sm_count) * (threads_per_sm / kResetThreads);
-  return int32_t(needed < full ? needed : full);
+int32_t reset_blocks_for(int32_t B, int32_t sm_count) {
+  int blocks_per_sm = 0;
+  HEXNAV_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks_per_sm, reset_envs_kernel, kResetThreads, 0));
+  const int64_t needed = (int64_t(B) + kResetWarps - 1) / kResetWarps;
+  const int64_t resident = int64_t(sm_count) * (blocks_per_sm > 0 ? blocks_per_sm : 1);
+  return int32_t(needed < resident ? needed : resident);
 }
 
 void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePool& pool, const StepParams& sp,

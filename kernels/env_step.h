@@ -41,9 +41,10 @@ struct DevicePool {
 size_t reset_select_temp_bytes(int32_t B);
 
 // Blocks of the reset kernel for B environments on a device with `sm_count`
-// multiprocessors of `threads_per_sm` resident threads each: one warp per
-// reset, at most enough warps to fill the device.
-int32_t reset_blocks_for(int32_t B, int32_t sm_count, int32_t threads_per_sm);
+// multiprocessors: a warp per environment at most, and no more blocks than
+// the device holds at once (the kernel sizes its groups of warps per reset
+// by the grid, reset_group_warps).
+int32_t reset_blocks_for(int32_t B, int32_t sm_count);
 
 // One step: action check, move and flags, curriculum, auto-resets. All
 // asynchronous on `stream`; a non-finite action leaves every state untouched

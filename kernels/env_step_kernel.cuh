@@ -81,99 +81,194 @@ __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t 
 
 constexpr int32_t kWarpSize = 32;
 constexpr int32_t kResetThreads = 128;
+constexpr int32_t kResetWarps = kResetThreads / kWarpSize;
+constexpr unsigned kAllLanes = 0xffffffffu;
 
-// Which of the lanes in `candidates` hold a blocked segment start-goal
-// (segment_blocked_grid's answer), as far as the caller needs it: the
-// rows of all their segments' cells (SegmentCells), numbered one after
-// another over the candidates in lane order, are walked 32 at a time, one
-// per lane, so a round waits for about its rows / 32 rather than for its
-// longest line-of-sight walk, and the lanes do not diverge over walks of
-// different lengths. The walk stops once the lowest candidate not yet
-// cleared (all rows walked, none blocked) is known to be blocked: the
-// caller takes the lowest lane, which that candidate then is. Called by
-// all 32 lanes together; every lane gets the answer.
-__device__ inline unsigned warp_blocked_lanes(const MapView& m, unsigned candidates, const StartGoal& mine,
-                                             int32_t lane) {
-  constexpr unsigned kAll = 0xffffffffu;
-  const bool candidate = (candidates >> lane) & 1u;
+// The warps of one reset (a reset group): 1, 2 or 4 consecutive warps of a
+// block, as many as the device holds for this step's resets (more warps,
+// fewer rounds and shorter line-of-sight walks for the slowest reset).
+struct ResetGroup {
+  int32_t warps;       // W
+  int32_t first_warp;  // the group's first warp in the block
+  int32_t rank;        // this thread's position in the group, 0 .. 32 W - 1
+  int32_t barrier;     // the group's named barrier, 1 to 4 (0 is __syncthreads')
+
+  __device__ int32_t width() const { return warps * kWarpSize; }
+  __device__ int32_t first_thread() const { return first_warp * kWarpSize; }
+  // barrier.sync, not bar.sync (.aligned): the lanes may arrive diverged.
+  // Literal ids, so the kernel reserves 5 barriers rather than all 16.
+  __device__ void sync() const {
+    const int32_t threads = warps * kWarpSize;
+    switch (barrier) {
+      case 1: asm volatile("barrier.sync 1, %0;" ::"r"(threads) : "memory"); break;
+      case 2: asm volatile("barrier.sync 2, %0;" ::"r"(threads) : "memory"); break;
+      case 3: asm volatile("barrier.sync 3, %0;" ::"r"(threads) : "memory"); break;
+      default: asm volatile("barrier.sync 4, %0;" ::"r"(threads) : "memory"); break;
+    }
+  }
+};
+
+// What the groups of a block share: per warp a 32-bit lane mask, per thread
+// its try's start and goal and the first of its line-of-sight rows.
+struct ResetShared {
+  unsigned accepted[kResetWarps];  // lanes whose try passed every check
+  unsigned pending[kResetWarps];   // lanes whose try passes if its line of sight is blocked
+  unsigned hits[2][kResetWarps];   // lanes found blocked, written by iteration parity
+  int32_t warp_rows[kResetWarps];  // rows of the warp's candidates
+  int32_t begin[kResetThreads];    // the thread's first row, numbered over its group's candidates
+  StartGoal tried[kResetThreads];
+};
+
+// The lowest position (warp-major over the group) set in `words`, INT32_MAX if none.
+__device__ inline int32_t lowest_position(const unsigned* words, int32_t warps) {
+  for (int32_t w = 0; w < warps; ++w) {
+    if (words[w]) return w * kWarpSize + __ffs(int(words[w])) - 1;
+  }
+  return INT32_MAX;
+}
+
+// The lowest candidate of the group whose segment start-goal is blocked
+// (segment_blocked_grid's answer), INT32_MAX if none is: the rows of all
+// candidates' cells (SegmentCells), numbered one after another in position
+// order, are walked W * 32 at a time, one per thread, so the wait is about
+// total rows / (32 W) row walks rather than the longest line-of-sight walk,
+// and the lanes do not diverge over walks of different lengths. The walk
+// stops once the lowest candidate not yet cleared (all rows walked, none
+// blocked) is known to be blocked. Called by every thread of the group.
+__device__ inline int32_t group_first_blocked(const MapView& m, bool candidate, const StartGoal& mine,
+                                              const ResetGroup& g, ResetShared& sh) {
+  const int32_t lane = g.rank % kWarpSize, warp = g.first_warp + g.rank / kWarpSize;
   const bool inside = candidate && segment_inside_domain(mine.start, mine.goal);
-  unsigned blocked = __ballot_sync(kAll, candidate && !inside);  // leaving D is blocked
+  const unsigned outside = __ballot_sync(kAllLanes, candidate && !inside);  // leaving D is blocked
   const int32_t rows = inside ? SegmentCells(mine.start, mine.goal, m.grid_cells).rows() : 0;
-  int32_t end = rows;  // inclusive prefix sum of the rows over the lanes
+  int32_t end = rows;  // inclusive prefix sum of the rows over the warp, then over the group
   for (int32_t d = 1; d < kWarpSize; d <<= 1) {
-    const int32_t v = __shfl_up_sync(kAll, end, d);
+    const int32_t v = __shfl_up_sync(kAllLanes, end, d);
     if (lane >= d) end += v;
   }
-  const int32_t begin = end - rows, total = __shfl_sync(kAll, end, kWarpSize - 1);
-  for (int32_t base = 0;; base += kWarpSize) {
-    const unsigned walked = __ballot_sync(kAll, candidate && end <= base);  // every row of these lanes tested
-    const unsigned open = candidates & ~(walked & ~blocked);
-    const unsigned lowest = open & (0u - open);
-    if (lowest == 0 || (lowest & blocked)) return blocked;
-    const int32_t f = base + lane;  // this lane's row, counted over all candidates
-    int32_t k = 0;                  // the candidate whose rows hold f: the last lane with begin <= f
-    for (int32_t step = kWarpSize / 2; step > 0; step >>= 1) {
-      if (__shfl_sync(kAll, begin, k + step) <= f) k += step;
+  if (lane == kWarpSize - 1) sh.warp_rows[warp] = end;
+  if (lane == 0) {
+    sh.hits[0][warp] = 0;
+    sh.hits[1][warp] = outside;  // read by iteration 0
+  }
+  g.sync();
+  int32_t total = 0;
+  for (int32_t w = 0; w < g.warps; ++w) {
+    const int32_t v = sh.warp_rows[g.first_warp + w];
+    if (g.first_warp + w < warp) end += v;
+    total += v;
+  }
+  sh.begin[threadIdx.x] = end - rows;
+  g.sync();
+  const int32_t* begin = sh.begin + g.first_thread();
+  auto owner_of_row = [&](int32_t f) {  // the candidate whose rows hold row f < total: the last position with begin <= f
+    int32_t k = 0;
+    for (int32_t step = g.width() / 2; step > 0; step >>= 1) {
+      if (begin[k + step] <= f) k += step;
     }
-    const int32_t first = __shfl_sync(kAll, begin, k);
-    const Vec2 p{__shfl_sync(kAll, mine.start.x, k), __shfl_sync(kAll, mine.start.y, k)};
-    const Vec2 q{__shfl_sync(kAll, mine.goal.x, k), __shfl_sync(kAll, mine.goal.y, k)};
-    bool hit = false;
+    return k;
+  };
+  int32_t first_blocked = INT32_MAX;
+  for (int32_t n = 0, base = 0;; ++n, base += g.width()) {
+    // Iteration n reads the hits of iteration n - 1 (all written before the
+    // last barrier) and writes the other buffer, so every thread of the
+    // group reads the same values and takes the same branch.
+    const int32_t b = lowest_position(sh.hits[(n + 1) & 1] + g.first_warp, g.warps);
+    first_blocked = b < first_blocked ? b : first_blocked;
+    if (base >= total || first_blocked <= owner_of_row(base)) return first_blocked;
+    const int32_t f = base + g.rank;
     if (f < total) {
-      const SegmentCells cells(p, q, m.grid_cells);
-      hit = segment_meets_row(m, cells, cells.box.i0 + (f - first));
+      const int32_t k = owner_of_row(f);
+      const StartGoal& sg = sh.tried[g.first_thread() + k];
+      const SegmentCells cells(sg.start, sg.goal, m.grid_cells);
+      if (segment_meets_row(m, cells, cells.box.i0 + (f - begin[k]))) {
+        atomicOr(&sh.hits[n & 1][g.first_warp + k / kWarpSize], 1u << (k % kWarpSize));
+      }
     }
-    blocked |= __reduce_or_sync(kAll, hit ? 1u << k : 0u);
+    g.sync();
   }
 }
 
-// The reset sampler with one warp per reset: the lanes run 32 consecutive
-// tries of a level at once (check_try), then share the line-of-sight tests
-// of the tries that need one and could still come first; the lowest lane
-// that passed holds the first passing try, so the start and goal are those
-// of the sequential sample_start_goal (step_logic.h) bit for bit. Tries
-// beyond the winner are wasted work, never a different answer. Called by
-// all 32 lanes together.
-__device__ inline StartGoal sample_start_goal_warp(const MapView& m, const RngStream& rng, uint32_t episode,
-                                                   float t, const StepParams& sp, int32_t lane) {
-  constexpr unsigned kAll = 0xffffffffu;
+// The reset sampler with one group of W warps per reset: the threads run
+// 32 W consecutive tries at once (check_try; the tries of all levels in
+// the order of their attempt counter), then share the line-of-sight tests
+// of the tries that need one and could still come first; the lowest
+// position that passed holds the first passing try, so the start and goal
+// are those of the sequential sample_start_goal (step_logic.h) bit for bit.
+// Tries beyond the winner are wasted work, never a different answer.
+// Called by every thread of the group.
+__device__ inline StartGoal sample_start_goal_group(const MapView& m, const RngStream& rng, uint32_t episode,
+                                                    float t, const StepParams& sp, const ResetGroup& g,
+                                                    ResetShared& sh) {
   const SamplerPlan plan = sampler_plan(rng, episode, t);
-  for (int32_t level = 0; level < kSamplerLevels; ++level) {
-    for (int32_t first_try = 0; first_try < sp.tries_per_level; first_try += kWarpSize) {
-      const int32_t i = first_try + lane;
-      StartGoal sg{};
-      const TryCheck c =
-          i < sp.tries_per_level ? check_try(m, rng, episode, level, i, plan, sp, &sg) : TryCheck::rejected;
-      unsigned passed = __ballot_sync(kAll, c == TryCheck::accepted);
-      unsigned pending = __ballot_sync(kAll, c == TryCheck::needs_blocked_sight);
-      if (passed) pending &= (passed & (0u - passed)) - 1u;  // only lanes below the first accepted one
-      if (pending) passed |= warp_blocked_lanes(m, pending, sg, lane);
-      if (passed) {
-        const int winner = __ffs(passed) - 1;
-        return {{__shfl_sync(kAll, sg.start.x, winner), __shfl_sync(kAll, sg.start.y, winner)},
-                {__shfl_sync(kAll, sg.goal.x, winner), __shfl_sync(kAll, sg.goal.y, winner)}};
-      }
+  const int32_t lane = g.rank % kWarpSize, warp = g.first_warp + g.rank / kWarpSize;
+  const int32_t tries = kSamplerLevels * sp.tries_per_level;
+  for (int32_t round = 0; round < tries; round += g.width()) {
+    const int32_t attempt = round + g.rank;
+    StartGoal sg{};
+    const TryCheck c = attempt < tries ? check_try(m, rng, episode, attempt / sp.tries_per_level,
+                                                   attempt % sp.tries_per_level, plan, sp, &sg)
+                                       : TryCheck::rejected;
+    const unsigned accepted = __ballot_sync(kAllLanes, c == TryCheck::accepted);
+    const unsigned pending = __ballot_sync(kAllLanes, c == TryCheck::needs_blocked_sight);
+    if (lane == 0) {
+      sh.accepted[warp] = accepted;
+      sh.pending[warp] = pending;
     }
+    sh.tried[threadIdx.x] = sg;
+    g.sync();
+    int32_t winner = lowest_position(sh.accepted + g.first_warp, g.warps);
+    // only tries below the first accepted one still need their line of sight
+    if (lowest_position(sh.pending + g.first_warp, g.warps) < winner) {
+      const int32_t blocked =
+          group_first_blocked(m, c == TryCheck::needs_blocked_sight && g.rank < winner, sg, g, sh);
+      winner = blocked < winner ? blocked : winner;
+    }
+    const StartGoal found = winner != INT32_MAX ? sh.tried[g.first_thread() + winner] : StartGoal{};
+    g.sync();  // the shared slots are rewritten by the next round
+    if (winner != INT32_MAX) return found;
   }
   return {m.fallback_start, m.fallback_goal};
 }
 
-// One warp per finished environment, in reset order, over a grid that fills
-// the device: the reset's latency is a few rounds of tries, not one thread's
-// whole rejection loop (the step waits for its slowest reset).
-__global__ void reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp, StepDeviceState st, int32_t first) {
-  const int32_t lane = int32_t(threadIdx.x) % kWarpSize;
-  const int32_t warps = int32_t(gridDim.x) * (kResetThreads / kWarpSize);
+// How many groups of warps per resident group slot a step may ask for:
+// most resets end in their first round, so a group that waits for a slot
+// starts soon.
+constexpr int32_t kResetGroupOversubscription = 1;
+
+// The warps per reset for n resets on a grid of `warps` resident warps:
+// the most (up to a block) that still give every reset its own group.
+__device__ inline int32_t reset_group_warps(int32_t n, int32_t warps) {
+  for (int32_t w = kResetWarps; w > 1; w /= 2) {
+    if (int64_t(n) * w <= int64_t(warps) * kResetGroupOversubscription) return w;
+  }
+  return 1;
+}
+
+// One group of warps per finished environment, in reset order, over a grid
+// of resident blocks: the reset's latency is a few rounds of tries, not one
+// thread's whole rejection loop (the step waits for its slowest reset).
+__global__ void __launch_bounds__(kResetThreads) reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp,
+                                                                   StepDeviceState st, int32_t first) {
+  __shared__ ResetShared sh;
   const int32_t n = *st.reset_count;
+  ResetGroup g;
+  g.warps = reset_group_warps(n, int32_t(gridDim.x) * kResetWarps);
+  const int32_t warp_in_block = int32_t(threadIdx.x) / kWarpSize;
+  const int32_t group_in_block = warp_in_block / g.warps, groups_per_block = kResetWarps / g.warps;
+  g.first_warp = group_in_block * g.warps;
+  g.rank = int32_t(threadIdx.x) - g.first_thread();
+  g.barrier = 1 + group_in_block;
+  const int32_t groups = int32_t(gridDim.x) * groups_per_block;
   const PoolView pv = pool_view_of(pool, *st.head_before);
   const float mean = st.curriculum->mean;
-  for (int32_t r = (int32_t(blockIdx.x) * kResetThreads + int32_t(threadIdx.x)) / kWarpSize; r < n; r += warps) {
+  for (int32_t r = int32_t(blockIdx.x) * groups_per_block + group_in_block; r < n; r += groups) {
     const int32_t e = st.reset_list[r];
     const uint32_t episode = first ? 0u : s.episode[e] + 1u;
     const RngStream rng = reset_stream(sp, e);
     const ResetChoice c = choose_reset(rng, episode, r, pv, mean, sp);
-    const StartGoal sg = sample_start_goal_warp(pool.maps[c.slot], rng, episode, c.difficulty, sp, lane);
-    if (lane == 0) {
+    const StartGoal sg = sample_start_goal_group(pool.maps[c.slot], rng, episode, c.difficulty, sp, g, sh);
+    if (g.rank == 0) {
       start_episode(s, e, episode, c, sg, pv);
       st.slot_used[c.slot] = 1;
     }
