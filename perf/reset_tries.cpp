@@ -3,9 +3,10 @@
 // the curriculum draws under random actions (mean 0). A step waits for its
 // slowest reset, so the figure that matters is the worst reset among the
 // resets of one step: printed for the resets per step of each batch size,
-// as tries (one thread per reset) and as rounds of 32 tries (one warp per
-// reset, kernels/env_step_kernel.cuh). Also times the sequential sampler
-// (sample_start_goal) on one thread: ns per reset and per try.
+// as tries (one thread per reset) and as rounds of a group of 1, 2 or 4
+// warps per reset (32 W tries a round, kernels/env_step_kernel.cuh). Also
+// times the sequential sampler (sample_start_goal) on one thread: ns per
+// reset and per try.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -22,13 +23,9 @@ using namespace hexnav;
 
 namespace {
 
-// Rounds of 32 tries the warp sampler runs for a reset that made `tries`
-// tries: the rounds of the levels it exhausted, then those of its last level.
-int32_t warp_rounds(int32_t tries, int32_t tries_per_level) {
-  const int32_t rounds_per_level = (tries_per_level + 31) / 32;
-  const int32_t level = (tries - 1) / tries_per_level, i = (tries - 1) % tries_per_level;
-  return level * rounds_per_level + i / 32 + 1;
-}
+// Rounds a group of `width` threads runs for a reset that made `tries` tries
+// (a round: `width` consecutive attempts).
+int32_t group_rounds(int32_t tries, int32_t width) { return (tries + width - 1) / width; }
 
 }  // namespace
 
@@ -51,7 +48,7 @@ int main(int argc, char** argv) {
 
   const StepParams sp;
   // one thread, the sampler as the CPU backend runs it; the counts cost nothing
-  std::vector<int32_t> tries(static_cast<size_t>(resets)), rounds(static_cast<size_t>(resets));
+  std::vector<int32_t> tries(static_cast<size_t>(resets));
   float checksum = 0;
   const auto t0 = std::chrono::steady_clock::now();
   for (int32_t r = 0; r < resets; ++r) {
@@ -63,7 +60,6 @@ int main(int argc, char** argv) {
     checksum += sg.start.x + sg.goal.y;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  for (int32_t r = 0; r < resets; ++r) rounds[size_t(r)] = warp_rounds(tries[size_t(r)], sp.tries_per_level);
 
   double mean = 0;
   for (int32_t k : tries) mean += k;
@@ -74,21 +70,19 @@ int main(int argc, char** argv) {
               mean / resets, quantile(0.5), quantile(0.99), quantile(0.9999), sorted.back());
   std::printf("sequential sampler, one thread: %.0f ns per reset, %.0f ns per try (checksum %.3f)\n",
               1e9 * seconds / resets, 1e9 * seconds / mean, checksum);
-  std::printf("%9s %14s %18s %18s\n", "B", "resets/step", "worst tries/step", "worst rounds/step");
+  std::printf("%9s %14s %18s %30s\n", "B", "resets/step", "worst tries/step", "worst rounds/step (1, 2, 4 warps)");
   for (int64_t B : {1024, 4096, 16384, 65536, 262144}) {
     const int64_t group = std::max<int64_t>(1, int64_t(double(B) * reset_rate + 0.5));
-    double worst_tries = 0, worst_rounds = 0;
+    double worst_tries = 0, worst_rounds[3] = {0, 0, 0};
     int64_t groups = 0;
     for (int64_t i = 0; i + group <= resets; i += group, ++groups) {
-      int32_t wt = 0, wr = 0;
-      for (int64_t j = i; j < i + group; ++j) {
-        wt = std::max(wt, tries[size_t(j)]);
-        wr = std::max(wr, rounds[size_t(j)]);
-      }
+      int32_t wt = 0;
+      for (int64_t j = i; j < i + group; ++j) wt = std::max(wt, tries[size_t(j)]);
       worst_tries += wt;
-      worst_rounds += wr;
+      for (int k = 0; k < 3; ++k) worst_rounds[k] += group_rounds(wt, 32 << k);  // rounds grow with tries
     }
-    std::printf("%9lld %14lld %18.1f %18.2f\n", (long long)B, (long long)group, worst_tries / double(groups),
-                worst_rounds / double(groups));
+    std::printf("%9lld %14lld %18.1f %12.2f %8.2f %8.2f\n", (long long)B, (long long)group,
+                worst_tries / double(groups), worst_rounds[0] / double(groups), worst_rounds[1] / double(groups),
+                worst_rounds[2] / double(groups));
   }
 }
