@@ -88,7 +88,7 @@ HEXNAV_HD bool segment_meets_row(const MapView& m, const SegmentCells& cells, in
 // by the shared predicate over the triangles listed in the grid cells the
 // segment passes through (the CUDA path; the CPU path finds candidates with
 // Embree and decides with the same predicate; the CUDA reset sampler splits
-// the rows over a warp's lanes).
+// the rows over the threads of a reset's group of warps).
 HEXNAV_HD bool segment_blocked_grid(const MapView& m, Vec2 p, Vec2 q) {
   if (!segment_inside_domain(p, q)) return true;
   const SegmentCells cells(p, q, m.grid_cells);

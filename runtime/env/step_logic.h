@@ -176,9 +176,9 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
 // dropped in turn. Clearance is never dropped, nor start != goal (the ego
 // frame needs |g - x| > 0). When every level runs out, the map's fallback
 // pair is used. `blocked(p, q)` is the backend's segment query. This is the
-// sequential form; the CUDA backend runs the same tries 32 at a time, one
-// per lane, shares their line-of-sight tests over the warp
-// (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
+// sequential form; the CUDA backend runs the same tries 32 W at a time, one
+// per thread of a group of W warps, shares their line-of-sight tests over
+// the group (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
 // where given, receives the number of tries made (all of them when the
 // fallback pair is used).
 template <class Blocked>
