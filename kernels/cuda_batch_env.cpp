@@ -61,8 +61,10 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_stream, cudaStreamNonBlocking));
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_copy_stream, cudaStreamNonBlocking));
     HEXNAV_CUDA_CHECK(cudaEventCreateWithFlags(&m_flag_event, cudaEventDisableTiming));
-    HEXNAV_CUDA_CHECK(cudaMallocHost(reinterpret_cast<void**>(&m_h_bad_action), sizeof(int32_t)));
+    // mapped, so the step kernel writes it without a copy in the step's chain
+    HEXNAV_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&m_h_bad_action), sizeof(int32_t), cudaHostAllocMapped));
     *m_h_bad_action = INT32_MAX;
+    HEXNAV_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_st.host_bad_action), m_h_bad_action, 0));
 
     const int64_t B = config.num_envs;
     auto field = [&](const char* name, DType t, std::vector<int64_t> shape) {
@@ -88,8 +90,11 @@ class CudaBatchEnv final : public BatchEnv {
     for (BufferView v : observation_layout(config)) field(v.name.c_str(), v.dtype, v.shape);
 
     // per-step scratch
-    m_scratch.emplace_back(size_t(B) * 4);
-    m_st.done = m_scratch.back().as<int32_t>();
+    const int32_t step_blocks = step_blocks_for(int32_t(B));
+    m_scratch.emplace_back(size_t(step_blocks) * kStepThreads * 4);
+    m_st.block_resets = m_scratch.back().as<int32_t>();
+    m_scratch.emplace_back(size_t(step_blocks) * 4);
+    m_st.block_reset_count = m_scratch.back().as<int32_t>();
     m_scratch.emplace_back(size_t(B) * 4);
     m_st.reset_list = m_scratch.back().as<int32_t>();
     m_scratch.emplace_back(64);
@@ -101,13 +106,11 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.unused_head = small + 4;
     m_st.head_before = small + 5;
     m_st.reset_count = small + 6;
+    m_st.blocks_finished = small + 7;
     m_scratch.emplace_back(sizeof(Curriculum));
     m_st.curriculum = m_scratch.back().as<Curriculum>();
     m_scratch.emplace_back(6 * sizeof(int64_t));
     m_st.totals = m_scratch.back().as<int64_t>();
-    m_st.select_temp_bytes = reset_select_temp_bytes(int32_t(B));
-    m_scratch.emplace_back(m_st.select_temp_bytes);
-    m_st.select_temp = m_scratch.back().ptr;
     int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
     m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);
@@ -149,7 +152,7 @@ class CudaBatchEnv final : public BatchEnv {
     const Curriculum fresh_curriculum;
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.curriculum, &fresh_curriculum, sizeof(Curriculum),
                                       cudaMemcpyHostToDevice, m_stream));
-    const int32_t small[7] = {INT32_MAX, 0, 0, 0, 0, 0, 0};
+    const int32_t small[8] = {INT32_MAX, 0, 0, 0, 0, 0, 0, 0};
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.bad_action, small, sizeof(small), cudaMemcpyHostToDevice, m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.totals, 0, 6 * sizeof(int64_t), m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.slot_used, 0, size_t(m_pool.size()), m_stream));
@@ -174,9 +177,7 @@ class CudaBatchEnv final : public BatchEnv {
       throw Error("step: the CUDA backend takes actions in device memory (a CUDA tensor), got a host pointer");
     }
     launch_env_step(m_s, d_actions, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs,
-                    m_stream);
-    HEXNAV_CUDA_CHECK(
-        cudaMemcpyAsync(m_h_bad_action, m_st.bad_action, sizeof(int32_t), cudaMemcpyDeviceToHost, m_stream));
+                    m_stream);  // the step kernel copies bad_action to m_h_bad_action
     HEXNAV_CUDA_CHECK(cudaEventRecord(m_flag_event, m_stream));
     ++m_step_calls;
     if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) refresh();
@@ -339,7 +340,7 @@ class CudaBatchEnv final : public BatchEnv {
   int m_device = 0;
   cudaStream_t m_stream = nullptr, m_copy_stream = nullptr;
   cudaEvent_t m_flag_event = nullptr;
-  int32_t* m_h_bad_action = nullptr;  // pinned
+  int32_t* m_h_bad_action = nullptr;  // pinned, mapped: written by the step kernel
   uint64_t m_seed = 0;
   int64_t m_step_calls = 0;
 

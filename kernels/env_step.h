@@ -11,10 +11,13 @@ namespace hexnav {
 
 // Per-step scratch and counters in device memory.
 struct StepDeviceState {
-  int32_t* done = nullptr;         // [B] 1 where the episode finished this call
+  int32_t* block_resets = nullptr;       // [blocks * kStepThreads] each step block's finished environments, ascending
+  int32_t* block_reset_count = nullptr;  // [blocks] how many each step block lists
+  int32_t* blocks_finished = nullptr;    // [1] step blocks done this call (the last one gathers); 0 between calls
   int32_t* reset_list = nullptr;   // [B] the environments that finished, ascending: reset r is reset_list[r]
   int32_t* reset_count = nullptr;  // [1] how many finished
   int32_t* bad_action = nullptr;   // [1] lowest non-finite action element, INT32_MAX if none
+  int32_t* host_bad_action = nullptr;  // [1] pinned host memory: bad_action as of the last step
   int32_t* step_successes = nullptr;  // [1] this call's successes
   int32_t* step_collisions = nullptr; // [1]
   int32_t* step_truncations = nullptr;// [1]
@@ -23,8 +26,6 @@ struct StepDeviceState {
   int32_t* head_before = nullptr;     // [1] unused_head before this call's resets
   uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
   int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
-  void* select_temp = nullptr;        // CUB scratch of the reset selection
-  size_t select_temp_bytes = 0;
   int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
 };
 
@@ -37,8 +38,10 @@ struct DevicePool {
   int32_t unused_count = 0;
 };
 
-// CUB scratch bytes the reset-list selection needs for B environments.
-size_t reset_select_temp_bytes(int32_t B);
+// Threads per block of the step kernel, and its blocks for B environments
+// (one thread each).
+constexpr int32_t kStepThreads = 256;
+inline int32_t step_blocks_for(int32_t B) { return (B + kStepThreads - 1) / kStepThreads; }
 
 // Blocks of the reset kernel for B environments on a device with `sm_count`
 // multiprocessors: a warp per environment at most, and no more blocks than

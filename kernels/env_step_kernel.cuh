@@ -34,32 +34,16 @@ __global__ void check_actions_kernel(const float* actions, int64_t n, int32_t* b
   if (i < n && !isfinite(actions[i])) atomicMin(bad_action, int32_t(i));
 }
 
-// Moves every environment; counts this call's outcomes (integers: exact in any order).
-__global__ void step_envs_kernel(EnvArrays s, const Vec2* actions, DevicePool pool, StepParams sp,
-                                 StepDeviceState st, int32_t B) {
-  const int32_t e = int32_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  if (e >= B) return;
-  if (*st.bad_action != INT32_MAX) {
-    st.done[e] = 0;
-    return;
-  }
-  const bool done = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
-  st.done[e] = done ? 1 : 0;
-  if (done) {
-    const bool success = s.reward[e] > 0.0f;
-    if (success) atomicAdd(st.step_successes, 1);
-    if (s.terminated[e] && !success) atomicAdd(st.step_collisions, 1);
-    if (s.truncated[e]) atomicAdd(st.step_truncations, 1);
-  }
-}
+constexpr int32_t kWarpSize = 32;
+constexpr unsigned kAllLanes = 0xffffffffu;
 
-// One thread: the curriculum update and the pool head, between the step and
-// the resets (DESIGN section 2: episodes finish, the curriculum updates,
-// then the resets draw t).
-__global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t B, int32_t first) {
-  if (*st.bad_action != INT32_MAX) return;  // refused step: nothing finished, nothing counts
-  const int32_t n = *st.reset_count;
-  const int32_t k = *st.step_successes;
+// The curriculum update and the pool head, between the step and the resets
+// (DESIGN section 2: episodes finish, the curriculum updates, then the
+// resets draw t), for the n resets of reset_list. One thread. The counters
+// were written by other blocks' atomics: read from L2 (__ldcg).
+__device__ inline void finish_step(const StepDeviceState& st, const DevicePool& pool, int32_t B, int32_t first,
+                                   int32_t n) {
+  const int32_t k = __ldcg(st.step_successes);
   if (!first) *st.curriculum = curriculum_update(*st.curriculum, n, k);
   const int32_t head = *st.unused_head;
   *st.head_before = head;
@@ -69,9 +53,9 @@ __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t 
   if (!first) {
     st.totals[0] += B;
     st.totals[1] += n;
-    st.totals[2] += *st.step_collisions;
+    st.totals[2] += __ldcg(st.step_collisions);
     st.totals[3] += k;
-    st.totals[4] += *st.step_truncations;
+    st.totals[4] += __ldcg(st.step_truncations);
     st.totals[5] += fresh;
   }
   *st.step_successes = 0;
@@ -79,10 +63,110 @@ __global__ void finish_step_kernel(StepDeviceState st, DevicePool pool, int32_t 
   *st.step_truncations = 0;
 }
 
-constexpr int32_t kWarpSize = 32;
+// reset_list and reset_count from the blocks' own lists (block b's finished
+// environments, ascending, at block_resets[b * kStepThreads ...], their
+// number at block_reset_count[b]): an exclusive scan of the counts, 256
+// blocks at a time, then each thread copies its block's list with its
+// loads issued together. Called by every thread of one block of
+// kStepThreads; returns the number of resets.
+__device__ inline int32_t gather_resets(const StepDeviceState& st, int32_t blocks) {
+  __shared__ int32_t warp_sums[kStepThreads / kWarpSize];
+  const int32_t lane = int32_t(threadIdx.x) % kWarpSize, warp = int32_t(threadIdx.x) / kWarpSize;
+  int32_t offset = 0;
+  for (int32_t base = 0; base < blocks; base += kStepThreads) {
+    const int32_t b = base + int32_t(threadIdx.x);
+    const int32_t count = b < blocks ? __ldcg(st.block_reset_count + b) : 0;
+    int32_t end = count;  // inclusive scan over the warp, then over the warps
+    for (int32_t d = 1; d < kWarpSize; d <<= 1) {
+      const int32_t v = __shfl_up_sync(kAllLanes, end, d);
+      if (lane >= d) end += v;
+    }
+    if (lane == kWarpSize - 1) warp_sums[warp] = end;
+    __syncthreads();
+    int32_t chunk = 0;
+    for (int32_t w = 0; w < kStepThreads / kWarpSize; ++w) {
+      if (w < warp) end += warp_sums[w];
+      chunk += warp_sums[w];
+    }
+    int32_t* out = st.reset_list + offset + end - count;
+    const int32_t* in = st.block_resets + int64_t(b) * kStepThreads;
+    constexpr int32_t kBatch = 8;
+    for (int32_t k0 = 0; k0 < count; k0 += kBatch) {
+      int32_t v[kBatch];
+#pragma unroll
+      for (int32_t u = 0; u < kBatch; ++u) v[u] = k0 + u < count ? __ldcg(in + k0 + u) : 0;
+#pragma unroll
+      for (int32_t u = 0; u < kBatch; ++u) {
+        if (k0 + u < count) out[k0 + u] = v[u];
+      }
+    }
+    offset += chunk;
+    __syncthreads();  // warp_sums is rewritten by the next chunk
+  }
+  return offset;
+}
+
+// Moves every environment and counts this call's outcomes (integers: exact
+// in any order); each block lists its finished environments in order, and
+// the last block to finish gathers the lists into reset_list and finishes
+// the step (the curriculum, the pool head, the host's copy of the action
+// flag), so a step is three launches: check, this, resets.
+__global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, const Vec2* actions, DevicePool pool,
+                                                                  StepParams sp, StepDeviceState st, int32_t B) {
+  __shared__ int32_t warp_counts[kStepThreads / kWarpSize];
+  __shared__ bool last_block;
+  const int32_t e = int32_t(blockIdx.x) * kStepThreads + int32_t(threadIdx.x);
+  const int32_t lane = int32_t(threadIdx.x) % kWarpSize, warp = int32_t(threadIdx.x) / kWarpSize;
+  const bool refused = *st.bad_action != INT32_MAX;  // refused step: nothing moves, nothing finishes
+  bool done = false;
+  if (e < B && !refused) {
+    done = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
+    if (done) {
+      const bool success = s.reward[e] > 0.0f;
+      if (success) atomicAdd(st.step_successes, 1);
+      if (s.terminated[e] && !success) atomicAdd(st.step_collisions, 1);
+      if (s.truncated[e]) atomicAdd(st.step_truncations, 1);
+    }
+  }
+  const unsigned finished = __ballot_sync(kAllLanes, done);
+  if (lane == 0) warp_counts[warp] = __popc(finished);
+  __syncthreads();
+  int32_t rank = __popc(finished & ((1u << lane) - 1u)), count = 0;
+  for (int32_t w = 0; w < kStepThreads / kWarpSize; ++w) {
+    if (w < warp) rank += warp_counts[w];
+    count += warp_counts[w];
+  }
+  if (done) st.block_resets[int64_t(blockIdx.x) * kStepThreads + rank] = e;
+  if (threadIdx.x == 0) st.block_reset_count[blockIdx.x] = count;
+  __threadfence();  // this block's lists and counters before its ticket
+  __syncthreads();
+  if (threadIdx.x == 0) last_block = atomicAdd(st.blocks_finished, 1) == int32_t(gridDim.x) - 1;
+  __syncthreads();
+  if (!last_block) return;
+  __threadfence();
+  const int32_t n = gather_resets(st, int32_t(gridDim.x));
+  if (threadIdx.x == 0) {
+    *st.reset_count = n;
+    if (!refused) finish_step(st, pool, B, /*first=*/0, n);
+    *st.blocks_finished = 0;
+    *st.host_bad_action = *st.bad_action;  // pinned host memory: no copy in the step's chain
+  }
+}
+
+// The start of every episode (construction, reset(seed)): all environments
+// reset, in order.
+__global__ void list_all_resets_kernel(StepDeviceState st, int32_t B) {
+  const int32_t e = int32_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (e < B) st.reset_list[e] = e;
+  if (e == 0) *st.reset_count = B;
+}
+
+__global__ void finish_reset_all_kernel(StepDeviceState st, DevicePool pool, int32_t B) {
+  finish_step(st, pool, B, /*first=*/1, B);
+}
+
 constexpr int32_t kResetThreads = 128;
 constexpr int32_t kResetWarps = kResetThreads / kWarpSize;
-constexpr unsigned kAllLanes = 0xffffffffu;
 
 // The warps of one reset (a reset group): 1, 2 or 4 consecutive warps of a
 // block, as many as the device holds for this step's resets (more warps,
@@ -273,11 +357,6 @@ __global__ void __launch_bounds__(kResetThreads) reset_envs_kernel(EnvArrays s, 
       st.slot_used[c.slot] = 1;
     }
   }
-}
-
-__global__ void mark_all_done_kernel(int32_t* done, int32_t B) {
-  const int32_t e = int32_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  if (e < B) done[e] = 1;
 }
 
 }  // namespace hexnav
