@@ -179,6 +179,8 @@ struct ResetGroup {
 
   __device__ int32_t width() const { return warps * kWarpSize; }
   __device__ int32_t first_thread() const { return first_warp * kWarpSize; }
+  __device__ int32_t lane() const { return rank % kWarpSize; }
+  __device__ int32_t warp() const { return first_warp + rank / kWarpSize; }  // in the block
   // barrier.sync, not bar.sync (.aligned): the lanes may arrive diverged.
   // Literal ids, so the kernel reserves 5 barriers rather than all 16.
   __device__ void sync() const {
@@ -221,7 +223,7 @@ __device__ inline int32_t lowest_position(const unsigned* words, int32_t warps) 
 // blocked) is known to be blocked. Called by every thread of the group.
 __device__ inline int32_t group_first_blocked(const MapView& m, bool candidate, const StartGoal& mine,
                                               const ResetGroup& g, ResetShared& sh) {
-  const int32_t lane = g.rank % kWarpSize, warp = g.first_warp + g.rank / kWarpSize;
+  const int32_t lane = g.lane(), warp = g.warp();
   const bool inside = candidate && segment_inside_domain(mine.start, mine.goal);
   const unsigned outside = __ballot_sync(kAllLanes, candidate && !inside);  // leaving D is blocked
   const int32_t rows = inside ? SegmentCells(mine.start, mine.goal, m.grid_cells).rows() : 0;
@@ -285,14 +287,12 @@ __device__ inline StartGoal sample_start_goal_group(const MapView& m, const RngS
                                                     float t, const StepParams& sp, const ResetGroup& g,
                                                     ResetShared& sh) {
   const SamplerPlan plan = sampler_plan(rng, episode, t);
-  const int32_t lane = g.rank % kWarpSize, warp = g.first_warp + g.rank / kWarpSize;
-  const int32_t tries = kSamplerLevels * sp.tries_per_level;
-  for (int32_t round = 0; round < tries; round += g.width()) {
+  const int32_t lane = g.lane(), warp = g.warp();
+  const int32_t attempts = sampler_attempts(sp);
+  for (int32_t round = 0; round < attempts; round += g.width()) {
     const int32_t attempt = round + g.rank;
     StartGoal sg{};
-    const TryCheck c = attempt < tries ? check_try(m, rng, episode, attempt / sp.tries_per_level,
-                                                   attempt % sp.tries_per_level, plan, sp, &sg)
-                                       : TryCheck::rejected;
+    const TryCheck c = attempt < attempts ? check_try(m, rng, episode, attempt, plan, sp, &sg) : TryCheck::rejected;
     const unsigned accepted = __ballot_sync(kAllLanes, c == TryCheck::accepted);
     const unsigned pending = __ballot_sync(kAllLanes, c == TryCheck::needs_blocked_sight);
     if (lane == 0) {

@@ -57,13 +57,25 @@ HEXNAV_HD bool point_in_triangle(Vec2 p, Vec2 a, Vec2 b, Vec2 c) {
                                     sign_of(orient2d(b, c, p)), sign_of(orient2d(c, a, p)), p, a, b, c);
 }
 
+// The axis-aligned bounding box of a triangle.
+struct TriangleBox {
+  float xlo, xhi, ylo, yhi;
+};
+
+HEXNAV_HD float min3(float a, float b, float c) { return a < b ? (a < c ? a : c) : (b < c ? b : c); }
+HEXNAV_HD float max3(float a, float b, float c) { return a > b ? (a > c ? a : c) : (b > c ? b : c); }
+
+HEXNAV_HD TriangleBox triangle_box(Vec2 a, Vec2 b, Vec2 c) {
+  return {min3(a.x, b.x, c.x), max3(a.x, b.x, c.x), min3(a.y, b.y, c.y), max3(a.y, b.y, c.y)};
+}
+
 // The bounding boxes of segment [p, q] and triangle (a, b, c) are disjoint,
 // so the two share no point (comparisons only: exact).
 HEXNAV_HD bool boxes_apart(Vec2 p, Vec2 q, Vec2 a, Vec2 b, Vec2 c) {
+  const TriangleBox t = triangle_box(a, b, c);
   const float sx0 = p.x < q.x ? p.x : q.x, sx1 = p.x < q.x ? q.x : p.x;
   const float sy0 = p.y < q.y ? p.y : q.y, sy1 = p.y < q.y ? q.y : p.y;
-  return (sx1 < a.x && sx1 < b.x && sx1 < c.x) || (sx0 > a.x && sx0 > b.x && sx0 > c.x) ||
-         (sy1 < a.y && sy1 < b.y && sy1 < c.y) || (sy0 > a.y && sy0 > b.y && sy0 > c.y);
+  return sx1 < t.xlo || sx0 > t.xhi || sy1 < t.ylo || sy0 > t.yhi;
 }
 
 // The closed segment [p, q] meets the closed triangle (a, b, c): its interior

@@ -112,12 +112,9 @@ HEXNAV_HD double point_segment_distance2(Vec2 p, Vec2 a, Vec2 b) {
 // A lower bound on the distance from p to triangle t: how far p lies outside
 // the triangle's bounding box along x or y (<= 0 inside the box).
 HEXNAV_HD double box_gap(Vec2 p, const Triangle& t) {
-  const float lox = t.a.x < t.b.x ? (t.a.x < t.c.x ? t.a.x : t.c.x) : (t.b.x < t.c.x ? t.b.x : t.c.x);
-  const float hix = t.a.x > t.b.x ? (t.a.x > t.c.x ? t.a.x : t.c.x) : (t.b.x > t.c.x ? t.b.x : t.c.x);
-  const float loy = t.a.y < t.b.y ? (t.a.y < t.c.y ? t.a.y : t.c.y) : (t.b.y < t.c.y ? t.b.y : t.c.y);
-  const float hiy = t.a.y > t.b.y ? (t.a.y > t.c.y ? t.a.y : t.c.y) : (t.b.y > t.c.y ? t.b.y : t.c.y);
-  const double gx = double(lox) - p.x > double(p.x) - hix ? double(lox) - p.x : double(p.x) - hix;
-  const double gy = double(loy) - p.y > double(p.y) - hiy ? double(loy) - p.y : double(p.y) - hiy;
+  const TriangleBox b = triangle_box(t.a, t.b, t.c);
+  const double gx = double(b.xlo) - p.x > double(p.x) - b.xhi ? double(b.xlo) - p.x : double(p.x) - b.xhi;
+  const double gy = double(b.ylo) - p.y > double(p.y) - b.yhi ? double(b.ylo) - p.y : double(p.y) - b.yhi;
   return gx > gy ? gx : gy;
 }
 

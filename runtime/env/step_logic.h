@@ -127,6 +127,9 @@ HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float
 
 constexpr int32_t kSamplerLevels = 5;
 
+// Tries of the whole sampler, over all its levels.
+HEXNAV_HD int32_t sampler_attempts(const StepParams& sp) { return kSamplerLevels * sp.tries_per_level; }
+
 // What the checks of a try other than line of sight decided.
 enum class TryCheck : int32_t {
   rejected,
@@ -134,21 +137,21 @@ enum class TryCheck : int32_t {
   needs_blocked_sight,  // passes if the segment start-goal is blocked
 };
 
-// Try i of `level` of the reset sampler (its attempt counter, which keys
-// the draws, is level * tries_per_level + i): draws its start and goal into
-// *out and checks the constraints of `level`, all but line of sight, the
-// last and dearest, which it leaves to the caller. A pure function of its
+// Try `attempt` of the reset sampler (the counter that keys its draws; its
+// level is attempt / tries_per_level): draws its start and goal into *out
+// and checks the constraints of the level, all but line of sight, the last
+// and dearest, which it leaves to the caller. A pure function of its
 // arguments, so tries can run in any order or in parallel; the sampler's
 // answer is the first try that passes.
-HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
+HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t episode, int32_t attempt,
                              const SamplerPlan& plan, const StepParams& sp, StartGoal* out) {
-  const uint32_t attempt = uint32_t(level * sp.tries_per_level + i);
+  const int32_t level = attempt / sp.tries_per_level;
   const bool no_sight = plan.want_no_sight && level < 1;
   const bool periphery = plan.want_periphery && level < 2;
   const bool upper = level < 3, lower = level < 4;
   Vec2 s, g;
-  sample_two_free_points(m, rng.draw(RngPurpose::reset_start, episode, attempt),
-                         rng.draw(RngPurpose::reset_goal, episode, attempt), &s, &g);
+  sample_two_free_points(m, rng.draw(RngPurpose::reset_start, episode, uint32_t(attempt)),
+                         rng.draw(RngPurpose::reset_goal, episode, uint32_t(attempt)), &s, &g);
   *out = {s, g};
   if (s == g) return TryCheck::rejected;
   if (periphery && !(distance_to_border(s) <= 0.15f)) return TryCheck::rejected;
@@ -163,10 +166,10 @@ HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t ep
 // The whole try: check_try, then line of sight by `blocked(p, q)`, the
 // backend's segment query.
 template <class Blocked>
-HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t level, int32_t i,
+HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, int32_t attempt,
                               const SamplerPlan& plan, const StepParams& sp, const Blocked& blocked,
                               StartGoal* out) {
-  const TryCheck c = check_try(m, rng, episode, level, i, plan, sp, out);
+  const TryCheck c = check_try(m, rng, episode, attempt, plan, sp, out);
   return c == TryCheck::accepted || (c == TryCheck::needs_blocked_sight && blocked(out->start, out->goal));
 }
 
@@ -176,25 +179,24 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
 // dropped in turn. Clearance is never dropped, nor start != goal (the ego
 // frame needs |g - x| > 0). When every level runs out, the map's fallback
 // pair is used. `blocked(p, q)` is the backend's segment query. This is the
-// sequential form; the CUDA backend runs the same tries 32 at a time, one
-// per lane, shares their line-of-sight tests over the warp
-// (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
+// sequential form; the CUDA backend runs the same tries 32 W at a time, one
+// per thread of a group of W warps, shares their line-of-sight tests over
+// the group (kernels/env_step_kernel.cuh) and takes the first that passes. `tries`,
 // where given, receives the number of tries made (all of them when the
 // fallback pair is used).
 template <class Blocked>
 HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, float t,
                                       const StepParams& sp, const Blocked& blocked, int32_t* tries = nullptr) {
   const SamplerPlan plan = sampler_plan(rng, episode, t);
-  for (int32_t level = 0; level < kSamplerLevels; ++level) {
-    for (int32_t i = 0; i < sp.tries_per_level; ++i) {
-      StartGoal sg;
-      if (try_start_goal(m, rng, episode, level, i, plan, sp, blocked, &sg)) {
-        if (tries) *tries = level * sp.tries_per_level + i + 1;
-        return sg;
-      }
+  const int32_t attempts = sampler_attempts(sp);
+  for (int32_t attempt = 0; attempt < attempts; ++attempt) {
+    StartGoal sg;
+    if (try_start_goal(m, rng, episode, attempt, plan, sp, blocked, &sg)) {
+      if (tries) *tries = attempt + 1;
+      return sg;
     }
   }
-  if (tries) *tries = kSamplerLevels * sp.tries_per_level;
+  if (tries) *tries = attempts;
   return {m.fallback_start, m.fallback_goal};
 }
 
