@@ -2,10 +2,11 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), profile
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), profile, source
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
+#   source: the reset kernel's (SOURCE_KERNEL) warp-state samples per source line, most first
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-$PWD/build/device-out}
@@ -18,7 +19,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline profile; do
+  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -127,6 +128,18 @@ if has profile; then
     "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
     >"$OUT/profile.log" 2>&1 && result[profile]=ok || result[profile]=FAILED
   grep -E "^ +[A-Za-z_].*\(|gpu__time_duration" "$OUT/profile.log" | head -n 40
+fi
+
+if has source; then
+  # Where the reset kernel's warps wait: Nsight Compute's warp-state samples
+  # per source line (the build has -lineinfo), the lines with most samples.
+  timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --cache-control none --section SourceCounters \
+    --section WarpStateStats --import-source yes -k "regex:${SOURCE_KERNEL:-reset_envs}" \
+    --launch-skip ${PROFILE_SKIP:-600} --launch-count 1 -o "$OUT/source" -f \
+    "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
+    >"$OUT/source_profile.log" 2>&1 && result[source]=ok || result[source]=FAILED
+  ncu -i "$OUT/source.ncu-rep" --page source --csv --print-source cuda >"$OUT/source_lines.csv" 2>>"$OUT/source_profile.log"
+  python3 perf/stall_lines.py "$OUT/source_lines.csv" 2>&1 | head -n 45
 fi
 
 summary
