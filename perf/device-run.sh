@@ -6,7 +6,7 @@
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
-#   source: the reset kernel's (SOURCE_KERNEL) warp-state samples per source line, most first
+#   source: warp-state samples per source line of the reset and step kernels (SOURCE_KERNELS), most first
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-$PWD/build/device-out}
@@ -131,15 +131,19 @@ if has profile; then
 fi
 
 if has source; then
-  # Where the reset kernel's warps wait: Nsight Compute's warp-state samples
-  # per source line (the build has -lineinfo), the lines with most samples.
-  timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --cache-control none --section SourceCounters \
-    --section WarpStateStats --import-source yes -k "regex:${SOURCE_KERNEL:-reset_envs}" \
-    --launch-skip ${PROFILE_SKIP:-600} --launch-count 1 -o "$OUT/source" -f \
-    "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
-    >"$OUT/source_profile.log" 2>&1 && result[source]=ok || result[source]=FAILED
-  ncu -i "$OUT/source.ncu-rep" --page source --csv --print-source cuda >"$OUT/source_lines.csv" 2>>"$OUT/source_profile.log"
-  python3 perf/stall_lines.py "$OUT/source_lines.csv" 2>&1 | head -n 45
+  # Where the warps of the step's two long kernels wait: Nsight Compute's
+  # warp-state samples per source line (the build has -lineinfo), most first.
+  for kernel in ${SOURCE_KERNELS:-reset_envs step_envs}; do
+    timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --cache-control none --section SourceCounters \
+      --section WarpStateStats --import-source yes -k "regex:$kernel" --launch-skip ${PROFILE_SKIP:-300} \
+      --launch-count 1 -o "$OUT/source_$kernel" -f \
+      "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
+      >"$OUT/source_$kernel.log" 2>&1 && result[source]="${result[source]:-}$kernel ok " || result[source]="${result[source]:-}$kernel FAILED "
+    ncu -i "$OUT/source_$kernel.ncu-rep" --page source --csv --print-source cuda >"$OUT/source_$kernel.csv" 2>>"$OUT/source_$kernel.log"
+    echo "== $kernel: warp-state samples per source line"
+    python3 perf/stall_lines.py "$OUT/source_$kernel.csv" 2>&1 | head -n 24
+    rm -f "$OUT/source_$kernel.ncu-rep"
+  done
 fi
 
 summary

@@ -39,4 +39,4 @@ def main(path: str, top: int = 30) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 22)
