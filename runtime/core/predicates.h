@@ -70,12 +70,14 @@ HEXNAV_HD TriangleBox triangle_box(Vec2 a, Vec2 b, Vec2 c) {
 }
 
 // The bounding boxes of segment [p, q] and triangle (a, b, c) are disjoint,
-// so the two share no point (comparisons only: exact).
+// so the two share no point (comparisons only: exact). Compared corner by
+// corner rather than through triangle_box: the short-circuit keeps the CUDA
+// reset kernel at 92 registers (121 through the box, one block fewer per SM).
 HEXNAV_HD bool boxes_apart(Vec2 p, Vec2 q, Vec2 a, Vec2 b, Vec2 c) {
-  const TriangleBox t = triangle_box(a, b, c);
   const float sx0 = p.x < q.x ? p.x : q.x, sx1 = p.x < q.x ? q.x : p.x;
   const float sy0 = p.y < q.y ? p.y : q.y, sy1 = p.y < q.y ? q.y : p.y;
-  return sx1 < t.xlo || sx0 > t.xhi || sy1 < t.ylo || sy0 > t.yhi;
+  return (sx1 < a.x && sx1 < b.x && sx1 < c.x) || (sx0 > a.x && sx0 > b.x && sx0 > c.x) ||
+         (sy1 < a.y && sy1 < b.y && sy1 < c.y) || (sy0 > a.y && sy0 > b.y && sy0 > c.y);
 }
 
 // The closed segment [p, q] meets the closed triangle (a, b, c): its interior
