@@ -6,7 +6,9 @@
 #include <cuda_runtime_api.h>
 
 #include <climits>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -30,6 +32,16 @@ int cuda_device_count() {
 }
 
 namespace {
+
+// HEXNAV_RESET_GROUP_WARPS = 1, 2 or 4 fixes the warps per reset (to measure
+// the choice; the answers never depend on it); unset or empty, the reset
+// kernel sizes its groups per step.
+int32_t reset_group_warps_from_environment() {
+  const char* v = std::getenv("HEXNAV_RESET_GROUP_WARPS");
+  if (!v || !*v) return 0;
+  if (std::strcmp(v, "1") == 0 || std::strcmp(v, "2") == 0 || std::strcmp(v, "4") == 0) return std::atoi(v);
+  throw Error(std::string("HEXNAV_RESET_GROUP_WARPS = '") + v + "': expected 1, 2 or 4 (warps per reset), or unset");
+}
 
 // One device allocation, freed on destruction.
 struct DeviceBuffer {
@@ -114,6 +126,7 @@ class CudaBatchEnv final : public BatchEnv {
     int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
     m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);
+    m_st.reset_group_warps = reset_group_warps_from_environment();
     m_scratch.emplace_back(size_t(m_pool.size()));
     m_st.slot_used = m_scratch.back().as<uint8_t>();
     m_scratch.emplace_back(size_t(m_pool.size()) * 4);

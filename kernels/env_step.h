@@ -27,6 +27,7 @@ struct StepDeviceState {
   uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
   int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
   int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
+  int32_t reset_group_warps = 0;      // warps per reset: 0 sized per step (reset_group_warps), else 1, 2 or 4
 };
 
 // Where the pool lives on the device.

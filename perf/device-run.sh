@@ -2,10 +2,11 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), profile, source
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), widths, profile, source
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
+#   widths: the step at WIDTH_ENVS with 1, 2 and 4 warps per reset (HEXNAV_RESET_GROUP_WARPS)
 #   source: warp-state samples per source line of the reset and step kernels (SOURCE_KERNELS), most first
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -19,7 +20,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline profile source; do
+  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -116,6 +117,17 @@ if has bench; then
       --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline.json" \
       2>&1 | tee "$OUT/baseline.log" | grep -E "^cuda|^device" && result[baseline]=ok || result[baseline]=FAILED
   fi
+fi
+
+if has widths; then
+  # The step at B = WIDTH_ENVS with the warps per reset fixed to 1, 2 and 4
+  # (HEXNAV_RESET_GROUP_WARPS; the answers are the same, only the time moves).
+  for w in 1 2 4; do
+    HEXNAV_RESET_GROUP_WARPS=$w timeout ${BENCH_TIMEOUT:-240} "$build/perf/hexnav_bench" --device cuda \
+      --seconds ${BENCH_SECONDS:-0.5} --cuda-envs ${WIDTH_ENVS:-16384,65536} --json "$OUT/width_$w.json" \
+      >"$OUT/width_$w.log" 2>&1 && result[widths]="${result[widths]:-}$w ok " || result[widths]="${result[widths]:-}$w FAILED "
+    echo "== $w warps per reset"; grep -E "^cuda" "$OUT/width_$w.log" | cut -c1-84
+  done
 fi
 
 if has profile; then

@@ -2,6 +2,7 @@
 // all eight families, same random action stream. DESIGN section 7 promises
 // bit-identical episodes and observations, so every comparison is exact; a
 // difference would be a bug, not a tolerance to widen.
+#include <cstdlib>
 #include <cstring>
 #include <sstream>
 
@@ -106,6 +107,12 @@ void compare_rollouts(int32_t B, int32_t steps, ObsKind obs, int32_t obs_every, 
   CHECK(sc.resets > 0);
 }
 
+// HEXNAV_RESET_GROUP_WARPS set for a scope (unset again if a check fails).
+struct ScopedGroupWarps {
+  explicit ScopedGroupWarps(const char* warps) { setenv("HEXNAV_RESET_GROUP_WARPS", warps, 1); }
+  ~ScopedGroupWarps() { unsetenv("HEXNAV_RESET_GROUP_WARPS"); }
+};
+
 }  // namespace
 
 TEST_CASE("CUDA and CPU backends produce identical episodes and HEX observations", "[gpu][parity]") {
@@ -128,6 +135,25 @@ TEST_CASE("CUDA and CPU resets agree at the hardest difficulty", "[gpu][parity]"
   // [0.35, 1.2], and the warp sampler's later rounds and levels run often.
   HEXNAV_REQUIRE_GPU();
   compare_rollouts(257, 2000, ObsKind::hex, 100, /*fixed_difficulty=*/1.0f);
+}
+
+TEST_CASE("CUDA resets give the same episodes with 1, 2 or 4 warps per reset", "[gpu][parity]") {
+  // The group width only changes how many tries run at once, never which
+  // try is taken. At t = 1 the later rounds, levels and the group line of
+  // sight all run; B = 257 gets 4 warps per reset when the width is free.
+  HEXNAV_REQUIRE_GPU();
+  for (const char* warps : {"1", "2", "4"}) {
+    INFO("HEXNAV_RESET_GROUP_WARPS = " << warps);
+    const ScopedGroupWarps fixed(warps);
+    compare_rollouts(257, 500, ObsKind::none, 100, /*fixed_difficulty=*/1.0f);
+  }
+}
+
+TEST_CASE("HEXNAV_RESET_GROUP_WARPS other than 1, 2 or 4 is refused with its value", "[gpu][errors]") {
+  HEXNAV_REQUIRE_GPU();
+  const ScopedGroupWarps fixed("3");
+  CHECK_THROWS_WITH(make_batch_env(parity_config(8, ObsKind::none, Backend::cuda)),
+                    Catch::Contains("HEXNAV_RESET_GROUP_WARPS = '3'"));
 }
 
 TEST_CASE("CUDA and CPU TRIS and RASTER observations are identical", "[gpu][parity]") {
