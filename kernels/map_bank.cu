@@ -31,7 +31,7 @@ struct Packer {
 
 struct MapOffsets {
   size_t triangles, area, centroid, cell_start, cell_triangles, centroid_cell_start, centroid_cell_triangles,
-      free_triangles, free_area_cdf;
+      free_triangles, free_area_cdf, free_area_guide;
   size_t global_occupancy, global_sdf, occupancy, sdf;
 };
 
@@ -50,6 +50,7 @@ size_t pack(Packer& p, const std::vector<const PreparedMap*>& maps, const std::v
     o.centroid_cell_triangles = p.add(m.centroid_cell_triangles);
     o.free_triangles = p.add(m.free_triangles);
     o.free_area_cdf = p.add(m.free_area_cdf);
+    o.free_area_guide = p.add(m.free_area_guide);
     if (!raster.empty()) {
       const RasterStatics& r = *raster[i];
       o.global_occupancy = p.add(r.global_occupancy);
@@ -138,6 +139,8 @@ void DeviceMapBank::upload(const std::vector<const PreparedMap*>& maps, const st
     v.centroid_cell_triangles = reinterpret_cast<const int32_t*>(base + o.centroid_cell_triangles);
     v.free_triangles = reinterpret_cast<const Triangle*>(base + o.free_triangles);
     v.free_area_cdf = reinterpret_cast<const float*>(base + o.free_area_cdf);
+    v.free_area_guide = reinterpret_cast<const int32_t*>(base + o.free_area_guide);
+    v.free_guide_bits = m.free_guide_bits;
     v.num_free = int32_t(m.free_triangles.size());
     v.fallback_start = m.fallback_start;
     v.fallback_goal = m.fallback_goal;

@@ -4,7 +4,7 @@
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
 #   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), widths, profile, source
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
-#   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
+#   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
 #   widths: the step at WIDTH_ENVS with 1, 2 and 4 warps per reset (HEXNAV_RESET_GROUP_WARPS)
 #   source: warp-state samples per source line of the reset and step kernels (SOURCE_KERNELS), most first
@@ -111,12 +111,14 @@ if has bench; then
     --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} \
     --cpu-envs ${BENCH_CPU_ENVS:-64,1024,8192} --cpu-threads ${BENCH_CPU_THREADS:-1,0} --json "$OUT/bench.json" \
     2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
-  if [[ -n ${BASELINE_BENCH:-} ]]; then
-    echo "== baseline: $BASELINE_BENCH"
-    timeout ${BENCH_TIMEOUT:-240} "$BASELINE_BENCH" --device cuda --seconds ${BENCH_SECONDS:-0.5} \
-      --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline.json" \
-      2>&1 | tee "$OUT/baseline.log" | grep -E "^cuda|^device" && result[baseline]=ok || result[baseline]=FAILED
-  fi
+  for base in ${BASELINE_BENCH:-}; do
+    name=$(basename "$base"); name=${name#hexnav_bench_}
+    echo "== baseline: $base"
+    timeout ${BENCH_TIMEOUT:-240} "$base" --device cuda --seconds ${BENCH_SECONDS:-0.5} \
+      --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline_$name.json" \
+      2>&1 | tee "$OUT/baseline_$name.log" | grep -E "^cuda|^device" | cut -c1-84 \
+      && result[baseline]="${result[baseline]:-}$name ok " || result[baseline]="${result[baseline]:-}$name FAILED "
+  done
 fi
 
 if has widths; then

@@ -14,6 +14,8 @@
 #include "core/predicates.h"
 #include "core/rng.h"
 #include "core/sampling.h"
+#include "maps/generators.h"
+#include "maps/prepared.h"
 #include "maps/stats.h"
 
 namespace {
@@ -183,6 +185,59 @@ TEST_CASE("pick_by_cdf finds the first entry above u, as std::upper_bound does",
       const auto expected = int32_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
       INFO("n = " << n << ", u = " << u);
       REQUIRE(pick_by_cdf(cdf.data(), n, u) == expected);
+    }
+  }
+}
+
+TEST_CASE("the guide table's search gives pick_by_cdf's index for every draw", "[core][sampling]") {
+  // Independent method: the plain binary search, over every u that
+  // uniform01 can return (all 2^24 of them) on prepared maps of each
+  // family, and over bucket edges on tables with repeated entries.
+  auto check_all_draws = [](const std::vector<float>& cdf, const std::vector<int32_t>& guide, int32_t bits,
+                            uint32_t stride) {
+    const int32_t n = int32_t(cdf.size());
+    REQUIRE(guide.size() == (size_t(1) << bits) + 1);
+    int32_t mismatches = 0;
+    auto check_pair = [&](uint32_t w) {  // w and its mirror: two different buckets in one search
+      const float u[2] = {uniform01(w << 8), uniform01(((1u << 24) - 1 - w) << 8)};
+      int32_t got[2];
+      pick_by_guided_cdf_n<2>(cdf.data(), guide.data(), bits, u, got);
+      for (int k = 0; k < 2; ++k) mismatches += got[k] != pick_by_cdf(cdf.data(), n, u[k]);
+    };
+    for (uint32_t w = 0; w < (1u << 24); w += stride) check_pair(w);
+    for (uint32_t k = 1; k < (1u << bits); ++k) {  // either side of every bucket edge
+      check_pair((k << (24 - bits)) - 1);
+      check_pair(k << (24 - bits));
+    }
+    const float one = 1.0f;  // the top of the documented range
+    int32_t top;
+    pick_by_guided_cdf_n<1>(cdf.data(), guide.data(), bits, &one, &top);
+    CHECK(top == pick_by_cdf(cdf.data(), n, one));
+    CHECK(mismatches == 0);
+  };
+  for (const std::string& family : generator_names()) {
+    INFO(family);
+    const PreparedMap p = prepare_map(generate_map(family, 3, parse_budget("complex")));
+    CHECK(p.free_guide_bits == guide_bits_for(int32_t(p.free_area_cdf.size())));
+    CHECK((int64_t(1) << p.free_guide_bits) >= int64_t(p.free_area_cdf.size()));
+    check_all_draws(p.free_area_cdf, p.free_area_guide, p.free_guide_bits, family == "forest" ? 1u : 61u);
+  }
+  for (int32_t n = 1; n <= 70; ++n) {
+    const RngStream rng{uint64_t(n), 5};
+    std::vector<float> cdf;
+    float total = 0;
+    for (int32_t i = 0; i < n; ++i) {
+      const RngWords w = rng.draw(RngPurpose::stats_sample, 0, uint32_t(i));
+      total += (w.w[0] % 4 == 0) ? 0.0f : uniform01(w.w[1]);
+      cdf.push_back(total);
+    }
+    for (float& c : cdf) c = total > 0 ? c / total : 1.0f;
+    cdf.back() = 1.0f;
+    for (int32_t bits : {0, 1, guide_bits_for(n), 8}) {
+      INFO("n = " << n << ", bits = " << bits);
+      std::vector<int32_t> guide((size_t(1) << bits) + 1);
+      for (size_t k = 0; k < guide.size(); ++k) guide[k] = pick_by_cdf(cdf.data(), n, float(k) / float(1 << bits));
+      check_all_draws(cdf, guide, bits, 4099u);
     }
   }
 }

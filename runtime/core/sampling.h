@@ -36,6 +36,44 @@ HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
   return i;
 }
 
+// The guide table of a cdf: guide[k] = pick_by_cdf(cdf, n, k / G) for
+// k = 0 .. G, G = 2^bits. Bits for n entries: G >= n, so a bucket
+// [k/G, (k+1)/G) spans about one entry.
+HEXNAV_HD int32_t guide_bits_for(int32_t n) {
+  int32_t bits = 0;
+  while ((int32_t(1) << bits) < n && bits < 20) ++bits;
+  return bits;
+}
+
+// pick_by_cdf_n through the guide table (u in [0, 1]): the same indices.
+// pick_by_cdf is non-decreasing in u, so for u in bucket k its answer lies
+// in [guide[k], guide[k + 1]], and the same search over that range (which
+// holds the answer, its invariant) finds it: one dependent load and a
+// search of about one entry instead of log2(n) dependent loads.
+template <int N>
+HEXNAV_HD void pick_by_guided_cdf_n(const float* cdf, const int32_t* guide, int32_t bits, const float* u,
+                                    int32_t* out) {
+  const int32_t buckets = int32_t(1) << bits;
+  int32_t first[N], len[N], longest = 1;
+  for (int k = 0; k < N; ++k) {
+    int32_t b = int32_t(u[k] * float(buckets));  // exact: a power-of-two scaling, then truncation
+    b = b < buckets ? b : buckets - 1;           // u = 1
+    first[k] = guide[b];
+    len[k] = guide[b + 1] - first[k] + 1;
+    longest = len[k] > longest ? len[k] : longest;
+  }
+  for (; longest > 1; longest -= longest / 2) {
+    for (int k = 0; k < N; ++k) {
+      if (len[k] > 1) {
+        const int32_t half = len[k] / 2;
+        first[k] = cdf[first[k] + half - 1] <= u[k] ? first[k] + half : first[k];
+        len[k] -= half;
+      }
+    }
+  }
+  for (int k = 0; k < N; ++k) out[k] = first[k];
+}
+
 // A uniform point of triangle (a, b, c) from two uniforms in [0, 1): fold
 // the unit square onto the unit triangle.
 HEXNAV_HD Vec2 point_in_triangle_at(Vec2 a, Vec2 b, Vec2 c, float u, float v) {

@@ -29,6 +29,8 @@ struct MapView {
   // free space
   const Triangle* free_triangles = nullptr;  // [F]
   const float* free_area_cdf = nullptr;      // [F], last = 1
+  const int32_t* free_area_guide = nullptr;  // [2^free_guide_bits + 1] (core/sampling.h)
+  int32_t free_guide_bits = 0;
   int32_t num_free = 0;                      // F
   // two points at the sampler's clearance, found when the map was prepared:
   // the last resort of the reset sampler, so a reset never loops forever

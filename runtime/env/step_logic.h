@@ -95,7 +95,7 @@ HEXNAV_HD int32_t choose_map_slot(const RngStream& rng, uint32_t episode, int32_
 HEXNAV_HD void sample_two_free_points(const MapView& m, const RngWords& w0, const RngWords& w1, Vec2* p0, Vec2* p1) {
   const float u[2] = {uniform01(w0.w[0]), uniform01(w1.w[0])};
   int32_t t[2];
-  pick_by_cdf_n<2>(m.free_area_cdf, m.num_free, u, t);
+  pick_by_guided_cdf_n<2>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
   const Triangle& f0 = m.free_triangles[t[0]];
   const Triangle& f1 = m.free_triangles[t[1]];
   *p0 = point_in_triangle_at(f0.a, f0.b, f0.c, uniform01(w0.w[1]), uniform01(w0.w[2]));

@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/grid.h"
 #include "core/predicates.h"
+#include "core/sampling.h"
 #include "env/map_view.h"
 
 namespace hexnav {
@@ -58,6 +59,8 @@ MapView view_of(const PreparedMap& p) {
   v.centroid_cell_triangles = p.centroid_cell_triangles.data();
   v.free_triangles = p.free_triangles.data();
   v.free_area_cdf = p.free_area_cdf.data();
+  v.free_area_guide = p.free_area_guide.data();
+  v.free_guide_bits = p.free_guide_bits;
   v.num_free = int32_t(p.free_triangles.size());
   v.fallback_start = p.fallback_start;
   v.fallback_goal = p.fallback_goal;
@@ -136,6 +139,12 @@ PreparedMap prepare_map(const Map& map, int32_t grid_cells) {
   p.free_area_cdf.resize(f_count);
   for (std::size_t f = 0; f < f_count; ++f) p.free_area_cdf[f] = float(running[f] / total);
   p.free_area_cdf.back() = 1.0f;
+  p.free_guide_bits = guide_bits_for(int32_t(f_count));
+  p.free_area_guide.resize((std::size_t(1) << p.free_guide_bits) + 1);
+  for (std::size_t k = 0; k < p.free_area_guide.size(); ++k) {
+    p.free_area_guide[k] = pick_by_cdf(p.free_area_cdf.data(), int32_t(f_count),
+                                       float(k) / float(std::size_t(1) << p.free_guide_bits));
+  }
 
   if (!find_fallback_pair(view_of(p), float(kSamplerClearance), &p.fallback_start, &p.fallback_goal)) {
     char clearance[32];

@@ -32,6 +32,10 @@ struct PreparedMap {
   // free space
   std::vector<Triangle> free_triangles;  // CCW
   std::vector<float> free_area_cdf;      // [F] running sum of areas divided by the total, last = 1
+  // its guide table (core/sampling.h): [2^free_guide_bits + 1] indices, so a
+  // draw costs one dependent load rather than a binary search's log2(F)
+  int32_t free_guide_bits = 0;
+  std::vector<int32_t> free_area_guide;
   // Two distinct points at clearance kSamplerClearance, found by a
   // deterministic search (free triangle centroids, then a fine lattice):
   // the reset sampler's last resort. prepare_map throws if none exist.
