@@ -337,7 +337,8 @@ __global__ void __launch_bounds__(kResetThreads) reset_envs_kernel(EnvArrays s, 
   __shared__ ResetShared sh;
   const int32_t n = *st.reset_count;
   ResetGroup g;
-  g.warps = st.reset_group_warps ? st.reset_group_warps : reset_group_warps(n, int32_t(gridDim.x) * kResetWarps);
+  const int32_t fixed = st.reset_group_warps;  // tested against each width, so g.warps is known to be 1, 2 or 4
+  g.warps = fixed == 1 || fixed == 2 || fixed == 4 ? fixed : reset_group_warps(n, int32_t(gridDim.x) * kResetWarps);
   const int32_t warp_in_block = int32_t(threadIdx.x) / kWarpSize;
   const int32_t group_in_block = warp_in_block / g.warps, groups_per_block = kResetWarps / g.warps;
   g.first_warp = group_in_block * g.warps;
