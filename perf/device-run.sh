@@ -2,10 +2,12 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), profile
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), widths, profile, source
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
-#   BASELINE_BENCH=path: also run that hexnav_bench (an older build) on the CUDA step, for a same-card A/B
+#   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
+#   widths: the step at WIDTH_ENVS with 1, 2 and 4 warps per reset (HEXNAV_RESET_GROUP_WARPS)
+#   source: warp-state samples per source line of the reset and step kernels (SOURCE_KERNELS), most first
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-$PWD/build/device-out}
@@ -18,7 +20,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline profile; do
+  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -109,12 +111,25 @@ if has bench; then
     --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} \
     --cpu-envs ${BENCH_CPU_ENVS:-64,1024,8192} --cpu-threads ${BENCH_CPU_THREADS:-1,0} --json "$OUT/bench.json" \
     2>&1 | tee "$OUT/bench.log" && result[bench]=ok || result[bench]=FAILED
-  if [[ -n ${BASELINE_BENCH:-} ]]; then
-    echo "== baseline: $BASELINE_BENCH"
-    timeout ${BENCH_TIMEOUT:-240} "$BASELINE_BENCH" --device cuda --seconds ${BENCH_SECONDS:-0.5} \
-      --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline.json" \
-      2>&1 | tee "$OUT/baseline.log" | grep -E "^cuda|^device" && result[baseline]=ok || result[baseline]=FAILED
-  fi
+  for base in ${BASELINE_BENCH:-}; do
+    name=$(basename "$base"); name=${name#hexnav_bench_}
+    echo "== baseline: $base"
+    timeout ${BENCH_TIMEOUT:-240} "$base" --device cuda --seconds ${BENCH_SECONDS:-0.5} \
+      --cuda-envs ${BENCH_CUDA_ENVS:-1024,4096,16384,65536,262144} --json "$OUT/baseline_$name.json" \
+      2>&1 | tee "$OUT/baseline_$name.log" | grep -E "^cuda|^device" | cut -c1-84 \
+      && result[baseline]="${result[baseline]:-}$name ok " || result[baseline]="${result[baseline]:-}$name FAILED "
+  done
+fi
+
+if has widths; then
+  # The step at B = WIDTH_ENVS with the warps per reset fixed to 1, 2 and 4
+  # (HEXNAV_RESET_GROUP_WARPS; the answers are the same, only the time moves).
+  for w in 1 2 4; do
+    HEXNAV_RESET_GROUP_WARPS=$w timeout ${BENCH_TIMEOUT:-240} "$build/perf/hexnav_bench" --device cuda \
+      --seconds ${BENCH_SECONDS:-0.5} --cuda-envs ${WIDTH_ENVS:-16384,65536} --json "$OUT/width_$w.json" \
+      >"$OUT/width_$w.log" 2>&1 && result[widths]="${result[widths]:-}$w ok " || result[widths]="${result[widths]:-}$w FAILED "
+    echo "== $w warps per reset"; grep -E "^cuda" "$OUT/width_$w.log" | cut -c1-84
+  done
 fi
 
 if has profile; then
@@ -127,6 +142,22 @@ if has profile; then
     "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
     >"$OUT/profile.log" 2>&1 && result[profile]=ok || result[profile]=FAILED
   grep -E "^ +[A-Za-z_].*\(|gpu__time_duration" "$OUT/profile.log" | head -n 40
+fi
+
+if has source; then
+  # Where the warps of the step's two long kernels wait: Nsight Compute's
+  # warp-state samples per source line (the build has -lineinfo), most first.
+  for kernel in ${SOURCE_KERNELS:-reset_envs step_envs}; do
+    timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --cache-control none --section SourceCounters \
+      --section WarpStateStats --import-source yes -k "regex:$kernel" --launch-skip ${PROFILE_SKIP:-300} \
+      --launch-count 1 -o "$OUT/source_$kernel" -f \
+      "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
+      >"$OUT/source_$kernel.log" 2>&1 && result[source]="${result[source]:-}$kernel ok " || result[source]="${result[source]:-}$kernel FAILED "
+    ncu -i "$OUT/source_$kernel.ncu-rep" --page source --csv --print-source cuda >"$OUT/source_$kernel.csv" 2>>"$OUT/source_$kernel.log"
+    echo "== $kernel: warp-state samples per source line"
+    python3 perf/stall_lines.py "$OUT/source_$kernel.csv" 2>&1 | head -n 24
+    rm -f "$OUT/source_$kernel.ncu-rep"
+  done
 fi
 
 summary
