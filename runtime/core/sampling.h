@@ -55,7 +55,6 @@ HEXNAV_HD void pick_by_guided_cdf_n(const float* cdf, const int32_t* guide, int3
                                     int32_t* out) {
   const int32_t buckets = int32_t(1) << bits;
   int32_t first[N], len[N], longest = 1;
-#pragma unroll
   for (int k = 0; k < N; ++k) {
     int32_t b = int32_t(u[k] * float(buckets));  // exact: a power-of-two scaling, then truncation
     b = b < buckets ? b : buckets - 1;           // u = 1
@@ -64,7 +63,6 @@ HEXNAV_HD void pick_by_guided_cdf_n(const float* cdf, const int32_t* guide, int3
     longest = len[k] > longest ? len[k] : longest;
   }
   for (; longest > 1; longest -= longest / 2) {
-#pragma unroll
     for (int k = 0; k < N; ++k) {
       if (len[k] > 1) {
         const int32_t half = len[k] / 2;
@@ -73,7 +71,6 @@ HEXNAV_HD void pick_by_guided_cdf_n(const float* cdf, const int32_t* guide, int3
       }
     }
   }
-#pragma unroll
   for (int k = 0; k < N; ++k) out[k] = first[k];
 }
 
