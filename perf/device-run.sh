@@ -153,7 +153,7 @@ if has source; then
       --launch-count 1 -o "$OUT/source_$kernel" -f \
       "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
       >"$OUT/source_$kernel.log" 2>&1 && result[source]="${result[source]:-}$kernel ok " || result[source]="${result[source]:-}$kernel FAILED "
-    ncu -i "$OUT/source_$kernel.ncu-rep" --page source --csv --print-source cuda >"$OUT/source_$kernel.csv" 2>>"$OUT/source_$kernel.log"
+    ncu -i "$OUT/source_$kernel.ncu-rep" --page source --csv --print-source cuda,sass >"$OUT/source_$kernel.csv" 2>>"$OUT/source_$kernel.log"
     echo "== $kernel: warp-state samples per source line"
     python3 perf/stall_lines.py "$OUT/source_$kernel.csv" 2>&1 | head -n 24
     rm -f "$OUT/source_$kernel.ncu-rep"

@@ -1,41 +1,51 @@
 #!/usr/bin/env python3
 """The source lines with most warp-state samples in an Nsight Compute
-source-page CSV (`ncu -i rep --page source --csv --print-source cuda`),
-with their share of all samples. The CSV may hold several files' tables,
-each under its own header row."""
+source page (`ncu -i rep --page source --csv --print-source cuda,sass`),
+with their share of all samples and their two main stall reasons.
+
+That CSV holds one table per source file: a "File Path" row, a "Line No"
+header row, then per source line a row with the line's totals followed by
+its SASS rows (no line number)."""
+import collections
 import csv
 import sys
 
 
-def main(path: str, top: int = 30) -> None:
-    rows, header, file_name = [], None, "?"
+def main(path: str, top: int = 22) -> None:
+    samples, source, reasons = collections.Counter(), {}, collections.defaultdict(collections.Counter)
+    file_name, header = "?", None
     with open(path, newline="", errors="replace") as f:
         for rec in csv.reader(f):
             if not rec:
                 continue
-            if len(rec) == 1 and rec[0].strip():  # a file name or a note between tables
-                file_name = rec[0].strip().split("/")[-1]
-                continue
-            if any("Sampling (All" in c for c in rec):
+            if rec[0] == "File Path":
+                file_name = rec[1].split("/")[-1]
+            elif rec[0] == "Line No":
                 header = rec
-                continue
-            if header is None or len(rec) != len(header):
-                continue
-            rows.append((file_name, dict(zip(header, rec))))
-    if not rows:
-        print(f"no source rows in {path}; its first lines:")
-        with open(path, errors="replace") as f:
-            for _, line in zip(range(20), f):
-                print(line.rstrip()[:160])
+            elif header and rec[0].isdigit() and len(rec) == len(header):
+                key = (file_name, int(rec[0]))
+                count = lambda c: int(float(rec[c].replace(",", "") or 0)) if rec[c] not in ("", "-") else 0
+                samples[key] += count(4)  # "Warp Stall Sampling (All Samples)"
+                source[key] = rec[1].strip()
+                for c, name in enumerate(header):
+                    if name.startswith("stall_") and "Not Issued" not in name:
+                        reasons[key][name[len("stall_"):]] += count(c)
+    total = sum(samples.values())
+    if not total:
+        print(f"no warp-state samples found in {path}")
         return
-    col = next(c for c in header if "Sampling (All" in c)
-    num = lambda s: float(s.replace(",", "") or 0)
-    total = sum(num(r[col]) for _, r in rows) or 1.0
-    line_col = next((c for c in header if c in ("#", "Line", "Line #")), header[0])
-    src_col = next((c for c in header if c == "Source"), header[1])
-    print(f"{'share':>6} {'samples':>8}  file:line  source   ({col}, {int(total)} samples)")
-    for file_name, r in sorted(rows, key=lambda fr: -num(fr[1][col]))[:top]:
-        print(f"{100 * num(r[col]) / total:5.1f}% {int(num(r[col])):>8}  {file_name}:{r[line_col]}  {r[src_col].strip()[:90]}")
+    by_file = ", ".join(f"{name} {100 * n / total:.1f}%" for name, n in _by_file(samples).most_common())
+    print(f"{total} warp-state samples; by file: {by_file}")
+    for key, n in samples.most_common(top):
+        why = ", ".join(f"{r} {v}" for r, v in reasons[key].most_common(2) if v)
+        print(f"{100 * n / total:5.1f}%  {key[0]}:{key[1]:<5} {source[key][:64]:64}  {why}")
+
+
+def _by_file(samples: collections.Counter) -> collections.Counter:
+    files = collections.Counter()
+    for (name, _), n in samples.items():
+        files[name] += n
+    return files
 
 
 if __name__ == "__main__":
