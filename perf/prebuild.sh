@@ -14,3 +14,18 @@ cp "$build/tests/hexnav_gpu_tests" .prebuilt/tests/
 cp "$build/perf/hexnav_bench" .prebuilt/perf/
 echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!perf/RESULTS.md' || echo -dirty)" >.prebuilt/COMMIT
 ls -la .prebuilt/tests .prebuilt/perf; cat .prebuilt/COMMIT
+# The step kernels' registers and spills (ptxas -v on the same command): a
+# spill or a block fewer per SM shows up here before any device time is spent.
+compile=$(ninja -C "$build" -t commands kernels/CMakeFiles/hexnav_kernels.dir/env_step.cu.o | tail -n 1)
+compile=${compile/\/usr\/bin\/ccache /}
+compile=$(sed -E 's# -o [^ ]*env_step\.cu\.o# -o /tmp/hexnav_ptxas_check.o#' <<<"$compile")
+report=$(cd "$build" && eval "$compile -Xptxas -v" 2>&1 | grep -E "Compiling entry|spill|Used")
+python3 - "$report" <<'PY'
+import re, sys
+kernel = None
+for line in sys.argv[1].splitlines():
+    if m := re.search(r"_ZN6hexnav\d+(\w+?)E", line): kernel = m.group(1)
+    elif m := re.search(r"(\d+) bytes spill stores", line): spill = int(m.group(1))
+    elif m := re.search(r"Used (\d+) registers", line):
+        print(f"ptxas: {kernel:28} {m.group(1):>4} registers, {spill} bytes spilled" + ("   <-- spills" if spill else ""))
+PY
