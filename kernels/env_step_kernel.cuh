@@ -315,16 +315,12 @@ __device__ inline StartGoal sample_start_goal_group(const MapView& m, const RngS
   return {m.fallback_start, m.fallback_goal};
 }
 
-// How many groups of warps per resident group slot a step may ask for:
-// most resets end in their first round, so a group that waits for a slot
-// starts soon.
-constexpr int32_t kResetGroupOversubscription = 1;
-
 // The warps per reset for n resets on a grid of `warps` resident warps:
 // the most (up to a block) that still give every reset its own group.
+// Wider groups that wait for a free slot were slower (runs 17 and 18).
 __device__ inline int32_t reset_group_warps(int32_t n, int32_t warps) {
   for (int32_t w = kResetWarps; w > 1; w /= 2) {
-    if (int64_t(n) * w <= int64_t(warps) * kResetGroupOversubscription) return w;
+    if (int64_t(n) * w <= int64_t(warps)) return w;
   }
   return 1;
 }

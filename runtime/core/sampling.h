@@ -13,27 +13,16 @@ namespace hexnav {
 // cdf[n-1] = 1, u in [0, 1)); n >= 1. Branch-free binary search: the range
 // [first, first + len) always holds the answer, and its length halves with
 // a select rather than a jump, so the loop runs ceil(log2 n) times whatever
-// u is (no mispredicted branches on the CPU, no divergence between the lanes
-// of a warp sampling the same map on the GPU).
-// pick_by_cdf of N draws u[0..N) at once into out[0..N): the searches
-// share one loop, so their loads overlap (the reset sampler's start and
-// goal: half the latency of two searches one after the other).
-template <int N>
-HEXNAV_HD void pick_by_cdf_n(const float* cdf, int32_t n, const float* u, int32_t* out) {
-  int32_t first[N];
-  for (int k = 0; k < N; ++k) first[k] = 0;
+// u is. The reset sampler uses the guided form below; this one builds the
+// guide table and serves the statistics of `hexnav maps stats`.
+HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
+  int32_t first = 0;
   for (int32_t len = n; len > 1;) {
     const int32_t half = len / 2;
-    for (int k = 0; k < N; ++k) first[k] = cdf[first[k] + half - 1] <= u[k] ? first[k] + half : first[k];
+    first = cdf[first + half - 1] <= u ? first + half : first;
     len -= half;
   }
-  for (int k = 0; k < N; ++k) out[k] = first[k];
-}
-
-HEXNAV_HD int32_t pick_by_cdf(const float* cdf, int32_t n, float u) {
-  int32_t i;
-  pick_by_cdf_n<1>(cdf, n, &u, &i);
-  return i;
+  return first;
 }
 
 // The guide table of a cdf: guide[k] = pick_by_cdf(cdf, n, k / G) for
@@ -45,7 +34,9 @@ HEXNAV_HD int32_t guide_bits_for(int32_t n) {
   return bits;
 }
 
-// pick_by_cdf_n through the guide table (u in [0, 1]): the same indices.
+// pick_by_cdf of N draws u[0..N) at once through the guide table (u in
+// [0, 1]), the same indices; the searches share one loop, so their loads
+// overlap (the reset sampler's start and goal).
 // pick_by_cdf is non-decreasing in u, so for u in bucket k its answer lies
 // in [guide[k], guide[k + 1]], and the same search over that range (which
 // holds the answer, its invariant) finds it: one dependent load and a
