@@ -72,7 +72,6 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaGetDevice(&m_device));
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_stream, cudaStreamNonBlocking));
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_copy_stream, cudaStreamNonBlocking));
-    HEXNAV_CUDA_CHECK(cudaEventCreateWithFlags(&m_flag_event, cudaEventDisableTiming));
     // mapped, so the step kernel writes it without a copy in the step's chain
     HEXNAV_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&m_h_bad_action), sizeof(int32_t), cudaHostAllocMapped));
     *m_h_bad_action = INT32_MAX;
@@ -143,7 +142,6 @@ class CudaBatchEnv final : public BatchEnv {
   ~CudaBatchEnv() override {
     HEXNAV_CUDA_CHECK_NOTHROW(cudaStreamSynchronize(m_stream));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaStreamSynchronize(m_copy_stream));
-    HEXNAV_CUDA_CHECK_NOTHROW(cudaEventDestroy(m_flag_event));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_bad_action));
     m_storage.clear();
     m_scratch.clear();
@@ -191,7 +189,6 @@ class CudaBatchEnv final : public BatchEnv {
     }
     launch_env_step(m_s, d_actions, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs,
                     m_stream);  // the step kernel copies bad_action to m_h_bad_action
-    HEXNAV_CUDA_CHECK(cudaEventRecord(m_flag_event, m_stream));
     ++m_step_calls;
     if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) refresh();
     if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
@@ -272,15 +269,13 @@ class CudaBatchEnv final : public BatchEnv {
 
   // A refused step (non-finite action) is reported here; the device flag is
   // cleared so stepping can go on.
+  // Without `wait`, the flag is read as the last finished step left it (each
+  // step's kernel writes it; a refused step's flag stays set on the device,
+  // so a step not yet seen is reported by a later call): no event, no query,
+  // nothing between the step's kernels in the stream.
   void throw_pending_error(bool wait) {
-    if (wait) {
-      HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));
-    } else {
-      const cudaError_t q = cudaEventQuery(m_flag_event);
-      if (q == cudaErrorNotReady) return;
-      HEXNAV_CUDA_CHECK(q);
-    }
-    const int32_t bad = *m_h_bad_action;
+    if (wait) HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));
+    const int32_t bad = *static_cast<volatile const int32_t*>(m_h_bad_action);
     if (bad == INT32_MAX) return;
     synchronize_stream();
     const int32_t clear = INT32_MAX;
@@ -352,7 +347,6 @@ class CudaBatchEnv final : public BatchEnv {
   MapPool m_pool;
   int m_device = 0;
   cudaStream_t m_stream = nullptr, m_copy_stream = nullptr;
-  cudaEvent_t m_flag_event = nullptr;
   int32_t* m_h_bad_action = nullptr;  // pinned, mapped: written by the step kernel
   uint64_t m_seed = 0;
   int64_t m_step_calls = 0;

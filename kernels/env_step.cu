@@ -14,12 +14,14 @@ int32_t reset_blocks_for(int32_t B, int32_t sm_count) {
 
 void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePool& pool, const StepParams& sp,
                      const StepDeviceState& st, int32_t B, cudaStream_t stream) {
-  launch_kernel("check_actions_kernel", check_actions_kernel, dim3(blocks_for(int64_t(B) * 2)),
-                dim3(kThreadsPerBlock), 0, stream, d_actions, int64_t(B) * 2, st.bad_action);
-  launch_kernel("step_envs_kernel", step_envs_kernel, dim3(unsigned(step_blocks_for(B))), dim3(kStepThreads), 0,
-                stream, s, reinterpret_cast<const Vec2*>(d_actions), pool, sp, st, B);
-  launch_kernel("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)), dim3(kResetThreads), 0,
-                stream, s, pool, sp, st, /*first=*/0);
+  // overlapped launches: each kernel's blocks are scheduled while the one
+  // before finishes (the step is latency-bound, so the launch gaps count)
+  launch_kernel_overlapped("check_actions_kernel", check_actions_kernel, dim3(blocks_for(int64_t(B) * 2)),
+                           dim3(kThreadsPerBlock), 0, stream, d_actions, int64_t(B) * 2, st.bad_action);
+  launch_kernel_overlapped("step_envs_kernel", step_envs_kernel, dim3(unsigned(step_blocks_for(B))),
+                           dim3(kStepThreads), 0, stream, s, reinterpret_cast<const Vec2*>(d_actions), pool, sp, st, B);
+  launch_kernel_overlapped("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)),
+                           dim3(kResetThreads), 0, stream, s, pool, sp, st, /*first=*/0);
 }
 
 void launch_env_reset_all(const EnvArrays& s, const DevicePool& pool, const StepParams& sp,

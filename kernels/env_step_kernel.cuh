@@ -6,6 +6,7 @@
 
 #include <cstdint>
 
+#include "device/launch.cuh"
 #include "env/batch_logic.h"
 #include "env_step.h"
 
@@ -29,8 +30,12 @@ __device__ inline PoolView pool_view_of(const DevicePool& pool, int32_t head) {
 }
 
 // Finds the lowest index of a non-finite action element.
+// Launched overlapped, like the step's other two kernels: each waits for
+// the kernel before it, then lets the next one launch.
 __global__ void check_actions_kernel(const float* actions, int64_t n, int32_t* bad_action) {
   const int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  wait_for_previous_kernel();  // the actions may come from the kernel before
+  let_next_kernel_launch();
   if (i < n && !isfinite(actions[i])) atomicMin(bad_action, int32_t(i));
 }
 
@@ -117,6 +122,8 @@ __global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, co
   __shared__ bool last_block;
   const int32_t e = int32_t(blockIdx.x) * kStepThreads + int32_t(threadIdx.x);
   const int32_t lane = int32_t(threadIdx.x) % kWarpSize, warp = int32_t(threadIdx.x) / kWarpSize;
+  wait_for_previous_kernel();
+  let_next_kernel_launch();
   const bool refused = *st.bad_action != INT32_MAX;  // refused step: nothing moves, nothing finishes
   bool done = false;
   if (e < B && !refused) {
@@ -331,6 +338,8 @@ __device__ inline int32_t reset_group_warps(int32_t n, int32_t warps) {
 __global__ void __launch_bounds__(kResetThreads) reset_envs_kernel(EnvArrays s, DevicePool pool, StepParams sp,
                                                                    StepDeviceState st, int32_t first) {
   __shared__ ResetShared sh;
+  wait_for_previous_kernel();
+  let_next_kernel_launch();
   const int32_t n = *st.reset_count;
   ResetGroup g;
   const int32_t fixed = st.reset_group_warps;  // tested against each width, so g.warps is known to be 1, 2 or 4

@@ -200,6 +200,17 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
           double(st.steps) / std::max(1e-12, total_s - st.reset_seconds);
     }
 #if defined(HEXNAV_WITH_CUDA)
+    // The host's share: the time of one step() call, from enqueueing 32 steps
+    // on an idle device (none of the calls waits for the device, so plain
+    // launches are host-bound where this exceeds the graph's time per step).
+    if (backend == Backend::cuda) {
+      constexpr int kCalls = 32;
+      env->synchronize();
+      const double t0 = now();
+      for (int i = 0; i < kCalls; ++i) env->step(actions.at(i));
+      r["host_us_per_step_call"] = 1e6 * (now() - t0) / kCalls;
+      env->synchronize();
+    }
     // the same steps replayed from a CUDA graph of kActionSteps steps
     if (backend == Backend::cuda) {
       auto stream = static_cast<cudaStream_t>(env->native_stream());
@@ -273,7 +284,9 @@ void print_row(const json& r) {
               fmt(g("step_env_steps_per_s")).c_str(), fmt(g("step_bound_env_steps_per_s")).c_str(),
               100 * g("step_fraction_of_bound"),
               r.contains("step_env_steps_per_s_graph")
-                  ? (" graph " + fmt(g("step_env_steps_per_s_graph")) + "/s").c_str()
+                  ? (" graph " + fmt(g("step_env_steps_per_s_graph")) + "/s, host " +
+                     fmt(g("host_us_per_step_call")) + " us/call")
+                        .c_str()
                   : "",
               fmt(g("step_hex_env_steps_per_s")).c_str(), fmt(g("hex_obs_per_s")).c_str(),
               100 * g("hex_fraction_of_bound"), fmt(g("hex_bound_obs_per_s")).c_str(), fmt(g("tris_obs_per_s")).c_str(),

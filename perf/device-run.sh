@@ -27,10 +27,10 @@ summary() {
     python3 - "$OUT/bench.json" <<'PY'
 import json, sys
 rows = json.load(open(sys.argv[1]))
-print(f"{'dev':5} {'B':>7} {'thr':>4} {'step/s':>10} {'graph/s':>10} {'bound':>10} {'step+hex/s':>11} {'hex/s':>10} {'hex%bw':>7} {'tris/s':>10} {'raster/s':>10} {'B/env':>9}")
+print(f"{'dev':5} {'B':>7} {'thr':>4} {'step/s':>10} {'graph/s':>10} {'host_us':>8} {'bound':>10} {'step+hex/s':>11} {'hex/s':>10} {'hex%bw':>7} {'tris/s':>10} {'raster/s':>10} {'B/env':>9}")
 for r in rows:
     g = lambda k: r.get(k, 0.0)
-    print(f"{r['device']:5} {r['B']:>7} {r.get('threads','-'):>4} {g('step_env_steps_per_s'):>10.3g} {g('step_env_steps_per_s_graph'):>10.3g} "
+    print(f"{r['device']:5} {r['B']:>7} {r.get('threads','-'):>4} {g('step_env_steps_per_s'):>10.3g} {g('step_env_steps_per_s_graph'):>10.3g} {g('host_us_per_step_call'):>8.1f} "
           f"{g('step_bound_env_steps_per_s'):>10.3g} {g('step_hex_env_steps_per_s'):>11.3g} {g('hex_obs_per_s'):>10.3g} "
           f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
 PY
