@@ -142,6 +142,8 @@ TEST_CASE("has_clearance agrees with the distance to every triangle near obstacl
     return float(double(state >> 40) * 0x1.0p-24);
   };
   int clear = 0, total = 0;
+  hexnav::Vec2 previous{0.5f, 0.5f};
+  bool previous_expected = reference(previous);
   for (int i = 0; i < 40000; ++i, ++total) {
     // half uniform over D, half within two clearances of a triangle corner
     hexnav::Vec2 q{uniform(), uniform()};
@@ -151,9 +153,38 @@ TEST_CASE("has_clearance agrees with the distance to every triangle near obstacl
     }
     const bool expected = reference(q);
     clear += expected;
-    INFO("point (" << q.x << ", " << q.y << ")");
+    INFO("point (" << q.x << ", " << q.y << "), previous (" << previous.x << ", " << previous.y << ")");
     REQUIRE(hexnav::has_clearance(v, q, clearance) == expected);
+    // the paired walk of the reset sampler, in both orders
+    REQUIRE(hexnav::both_have_clearance(v, previous, q, clearance) == (previous_expected && expected));
+    REQUIRE(hexnav::both_have_clearance(v, q, previous, clearance) == (previous_expected && expected));
+    previous = q;
+    previous_expected = expected;
   }
   CHECK(clear > total / 10);
   CHECK(total - clear > total / 10);
+}
+
+TEST_CASE("both_have_clearance walks boxes of many cells like has_clearance", "[maps][prepared]") {
+  // A clearance of several grid cells: the paired walk crosses rows and
+  // columns of cells, empty ones included, at different lengths per point.
+  const PreparedMap p = hexnav::prepare_map(hexnav::generate_map("ruins", 2, hexnav::parse_budget("complex")));
+  const hexnav::MapView v = hexnav::view_of(p);
+  uint64_t state = 11;
+  auto uniform = [&]() {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return float(double(state >> 40) * 0x1.0p-24);
+  };
+  int agreements = 0;
+  for (float clearance : {0.003f, 0.02f, 0.07f}) {
+    for (int i = 0; i < 4000; ++i) {
+      const hexnav::Vec2 a{uniform(), uniform()}, b{uniform(), uniform()};
+      const bool expected = hexnav::has_clearance(v, a, clearance) && hexnav::has_clearance(v, b, clearance);
+      INFO("clearance " << clearance << ", (" << a.x << ", " << a.y << ") and (" << b.x << ", " << b.y << ")");
+      REQUIRE(hexnav::both_have_clearance(v, a, b, clearance) == expected);
+      agreements += expected;
+    }
+  }
+  CHECK(agreements > 100);  // both outcomes occur
+  CHECK(agreements < 11900);
 }

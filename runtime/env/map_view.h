@@ -120,34 +120,96 @@ HEXNAV_HD double box_gap(Vec2 p, const Triangle& t) {
   return gx > gy ? gx : gy;
 }
 
-// p is at distance >= clearance from the border of D and from every obstacle
-// triangle (and inside none). A triangle whose bounding box lies more than
-// the clearance away is skipped: it can neither hold p nor come that close,
-// and the 0.1 % margin is far above the rounding of the distances in double,
-// so skipping never changes the answer.
-HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
-  if (!(p.x >= clearance && p.x <= 1.0f - clearance && p.y >= clearance &&
-        p.y <= 1.0f - clearance)) {
-    return false;
-  }
+// p is at distance >= clearance from the border of D.
+HEXNAV_HD bool inside_clearance_of_border(Vec2 p, float clearance) {
+  return p.x >= clearance && p.x <= 1.0f - clearance && p.y >= clearance && p.y <= 1.0f - clearance;
+}
+
+// Obstacle triangle t holds p or comes closer than the clearance. A triangle
+// whose bounding box lies more than the clearance away is passed over: it
+// can neither hold p nor come that close, and the 0.1 % margin is far above
+// the rounding of the distances in double, so this never changes the answer.
+HEXNAV_HD bool triangle_violates_clearance(Vec2 p, const Triangle& t, float clearance) {
+  if (box_gap(p, t) > 1.001 * double(clearance)) return false;
+  if (point_in_triangle(p, t.a, t.b, t.c)) return true;
   const double c2 = double(clearance) * double(clearance);
-  const CellRange r =
-      grid_cells_of_box(p.x - clearance, p.y - clearance, p.x + clearance, p.y + clearance, m.grid_cells);
+  return point_segment_distance2(p, t.a, t.b) < c2 || point_segment_distance2(p, t.b, t.c) < c2 ||
+         point_segment_distance2(p, t.c, t.a) < c2;
+}
+
+HEXNAV_HD CellRange clearance_cells(Vec2 p, float clearance, int32_t n) {
+  return grid_cells_of_box(p.x - clearance, p.y - clearance, p.x + clearance, p.y + clearance, n);
+}
+
+// p is at distance >= clearance from the border of D and from every obstacle
+// triangle (and inside none): the triangles listed in the grid cells of its
+// clearance box.
+HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
+  if (!inside_clearance_of_border(p, clearance)) return false;
+  const CellRange r = clearance_cells(p, clearance, m.grid_cells);
   for (int32_t i = r.i0; i <= r.i1; ++i) {
     for (int32_t j = r.j0; j <= r.j1; ++j) {
       const int32_t cell = i * m.grid_cells + j;
       for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
-        const Triangle& t = m.triangles[m.cell_triangles[k]];
-        if (box_gap(p, t) > 1.001 * double(clearance)) continue;
-        if (point_in_triangle(p, t.a, t.b, t.c)) return false;
-        if (point_segment_distance2(p, t.a, t.b) < c2 || point_segment_distance2(p, t.b, t.c) < c2 ||
-            point_segment_distance2(p, t.c, t.a) < c2) {
-          return false;
-        }
+        if (triangle_violates_clearance(p, m.triangles[m.cell_triangles[k]], clearance)) return false;
       }
     }
   }
   return true;
+}
+
+// has_clearance's walk of one point, a triangle or a cell at a time.
+struct ClearanceWalk {
+  Vec2 p;
+  CellRange r;
+  int32_t i, j, k, end;
+  bool done, clear;
+
+  HEXNAV_HD ClearanceWalk(const MapView& m, Vec2 p_, float clearance) : p(p_) {
+    done = !inside_clearance_of_border(p, clearance);
+    clear = !done;
+    r = clearance_cells(p, clearance, m.grid_cells);
+    i = r.i0;
+    j = r.j0;
+    k = end = 0;  // the first advance loads cell (i0, j0)
+    if (!done) open_cell(m);
+  }
+  HEXNAV_HD void open_cell(const MapView& m) {
+    const int32_t cell = i * m.grid_cells + j;
+    k = m.cell_start[cell];
+    end = m.cell_start[cell + 1];
+  }
+  HEXNAV_HD void advance(const MapView& m, float clearance) {
+    if (k < end) {
+      if (triangle_violates_clearance(p, m.triangles[m.cell_triangles[k]], clearance)) {
+        done = true;
+        clear = false;
+      }
+      ++k;
+      return;
+    }
+    if (++j > r.j1) {
+      j = r.j0;
+      if (++i > r.i1) {
+        done = true;  // every cell walked, nothing too close
+        return;
+      }
+    }
+    open_cell(m);
+  }
+};
+
+// has_clearance(m, p, c) && has_clearance(m, q, c), the two walks advanced
+// together: on the GPU their dependent loads overlap, so a try's clearance
+// costs the longer walk rather than the sum of both.
+HEXNAV_HD bool both_have_clearance(const MapView& m, Vec2 p, Vec2 q, float clearance) {
+  ClearanceWalk a(m, p, clearance), b(m, q, clearance);
+  while (!(a.done && b.done)) {
+    if (!a.done) a.advance(m, clearance);
+    if (!b.done) b.advance(m, clearance);
+    if ((a.done && !a.clear) || (b.done && !b.clear)) return false;
+  }
+  return a.clear && b.clear;
 }
 
 }  // namespace hexnav

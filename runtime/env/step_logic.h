@@ -159,7 +159,14 @@ HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t ep
   const float d = sqrtf(dx * dx + dy * dy);
   if (upper && !(d <= plan.d_hi)) return TryCheck::rejected;
   if (lower && !(d >= plan.d_lo)) return TryCheck::rejected;
-  if (!has_clearance(m, s, sp.clearance) || !has_clearance(m, g, sp.clearance)) return TryCheck::rejected;
+#if defined(__CUDA_ARCH__)
+  // the same answer (map_view.h): on the GPU the two walks' loads overlap,
+  // on the CPU the goal's walk is skipped where the start fails
+  const bool clear = both_have_clearance(m, s, g, sp.clearance);
+#else
+  const bool clear = has_clearance(m, s, sp.clearance) && has_clearance(m, g, sp.clearance);
+#endif
+  if (!clear) return TryCheck::rejected;
   return no_sight ? TryCheck::needs_blocked_sight : TryCheck::accepted;
 }
 
