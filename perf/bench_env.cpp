@@ -113,24 +113,23 @@ struct Actions {
 
 void sync(BatchEnv& env) { env.synchronize(); }
 
-// Runs `body(i)` until `min_seconds` passed (at least `min_iters`), returns seconds per iteration.
+// Runs `body(i)` until `min_seconds` passed (at least `min_iters`), returns
+// seconds per iteration. The host waits for the device (and reads the clock)
+// once every `sync_every` iterations only: a wait per step() would time the
+// round trip to the host that training loops never make.
 template <class Body>
-double time_loop(BatchEnv& env, int min_iters, double min_seconds, const Body& body, int* iters_out = nullptr) {
+double time_loop(BatchEnv& env, int min_iters, double min_seconds, int sync_every, const Body& body,
+                 int* iters_out = nullptr) {
   for (int i = 0; i < 3; ++i) body(i);  // warm up
   sync(env);
   int iters = 0;
   const double t0 = now();
   double elapsed = 0;
   while (iters < min_iters || elapsed < min_seconds) {
-    body(iters);
-    ++iters;
-    if (iters % 8 == 0 || iters >= min_iters) {
-      sync(env);
-      elapsed = now() - t0;
-    }
+    for (int k = 0; k < sync_every; ++k) body(iters++);
+    sync(env);
+    elapsed = now() - t0;
   }
-  sync(env);
-  elapsed = now() - t0;
   if (iters_out) *iters_out = iters;
   return elapsed / iters;
 }
@@ -166,6 +165,9 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
   if (backend == Backend::cpu) r["threads"] = resolve_threads(threads);
   r["bandwidth_bytes_per_s"] = bandwidth;
   const Actions actions(backend, B);
+  // as many plain calls between waits as one graph replay holds, so that both
+  // pay one host round trip per kActionSteps steps (a CPU step is synchronous)
+  const int sync_every = backend == Backend::cuda ? kActionSteps : 1;
 
 #if defined(HEXNAV_WITH_CUDA)
   size_t free_before = 0, total = 0;
@@ -184,7 +186,8 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
     }
 #endif
     int iters = 0;
-    const double per_step = time_loop(*env, s.min_steps, s.min_seconds, [&](int i) { env->step(actions.at(i)); }, &iters);
+    const double per_step =
+        time_loop(*env, s.min_steps, s.min_seconds, sync_every, [&](int i) { env->step(actions.at(i)); }, &iters);
     const EnvStats st = env->stats();
     const double rate = B / per_step;
     r["step_env_steps_per_s"] = rate;
@@ -221,7 +224,8 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
       for (int t = 0; t < kActionSteps; ++t) env->step(actions.at(t));
       HEXNAV_CUDA_CHECK(cudaStreamEndCapture(stream, &graph));
       HEXNAV_CUDA_CHECK(cudaGraphInstantiate(&exec, graph, 0));
-      const double per_graph = time_loop(*env, 3, s.min_seconds, [&](int) { HEXNAV_CUDA_CHECK(cudaGraphLaunch(exec, stream)); });
+      const double per_graph = time_loop(*env, 3, s.min_seconds, /*sync_every=*/1,
+                                         [&](int) { HEXNAV_CUDA_CHECK(cudaGraphLaunch(exec, stream)); });
       r["step_env_steps_per_s_graph"] = double(B) * kActionSteps / per_graph;
       r["step_graph_fraction_of_bound"] = (double(B) * kActionSteps / per_graph) / (bandwidth / kStepBytes);
       HEXNAV_CUDA_CHECK(cudaGraphExecDestroy(exec));
@@ -246,7 +250,7 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
     }
 #endif
     const int64_t bytes = obs_bytes_per_env(c);
-    const double per_obs = time_loop(*env, s.min_steps, s.min_seconds * 0.5, [&](int) { env->observe(); });
+    const double per_obs = time_loop(*env, s.min_steps, s.min_seconds * 0.5, sync_every, [&](int) { env->observe(); });
     const double rate = B / per_obs;
     const double bound = bandwidth / double(bytes);
     r[std::string(name) + "_obs_per_s"] = rate;
@@ -259,7 +263,7 @@ json bench_one(const Settings& s, Backend backend, int32_t B, int32_t threads, d
       r["hex_valid_triangles_per_obs"] = valid;
       r["hex_valid_triangles_per_s"] = valid * rate;
       const double per_step =
-          time_loop(*env, s.min_steps, s.min_seconds * 0.5, [&](int i) { env->step(actions.at(i)); });
+          time_loop(*env, s.min_steps, s.min_seconds * 0.5, sync_every, [&](int i) { env->step(actions.at(i)); });
       r["step_hex_env_steps_per_s"] = B / per_step;
     }
   }
