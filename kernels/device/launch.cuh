@@ -1,10 +1,11 @@
 #pragma once
-// The one launch helper: a 1D grid covering n items, checked at once
-// (cudaGetLastError catches bad configurations; asynchronous faults surface
-// at the next checked call).
+// The one launch helper (ordinary or overlapped), checked at once: the
+// launch's own error (a bad configuration) throws here, asynchronous faults
+// surface at the next checked call.
 #include <cuda_runtime.h>
 
 #include <cstdint>
+#include <utility>
 
 #include "cuda_check.h"
 
@@ -16,13 +17,33 @@ inline unsigned blocks_for(int64_t n, int threads = kThreadsPerBlock) {
   return unsigned((n + threads - 1) / threads);
 }
 
+namespace detail {
+// Both launches below: one call, checked at once.
+template <class... Params, class... Args>
+void launch(bool overlapped, const char* name, void (*kernel)(Params...), dim3 grid, dim3 block,
+            size_t shared_bytes, cudaStream_t stream, Args&&... args) {
+  if (grid.x == 0) return;
+  cudaLaunchAttribute overlap;
+  overlap.id = cudaLaunchAttributeProgrammaticStreamSerialization;
+  overlap.val.programmaticStreamSerializationAllowed = 1;
+  cudaLaunchConfig_t config = {};
+  config.gridDim = grid;
+  config.blockDim = block;
+  config.dynamicSmemBytes = shared_bytes;
+  config.stream = stream;
+  config.attrs = overlapped ? &overlap : nullptr;
+  config.numAttrs = overlapped ? 1 : 0;
+  const cudaError_t err = cudaLaunchKernelEx(&config, kernel, std::forward<Args>(args)...);
+  if (err != cudaSuccess) throw_cuda_error(err, name, __FILE__, __LINE__);
+}
+}  // namespace detail
+
+// An ordinary launch: the kernel starts once the previous one in the stream
+// has finished.
 template <class Kernel, class... Args>
 void launch_kernel(const char* name, Kernel kernel, dim3 grid, dim3 block, size_t shared_bytes,
-                   cudaStream_t stream, Args... args) {
-  if (grid.x == 0) return;
-  kernel<<<grid, block, shared_bytes, stream>>>(args...);
-  const cudaError_t err = cudaGetLastError();
-  if (err != cudaSuccess) throw_cuda_error(err, name, __FILE__, __LINE__);
+                   cudaStream_t stream, Args&&... args) {
+  detail::launch(/*overlapped=*/false, name, kernel, grid, block, shared_bytes, stream, std::forward<Args>(args)...);
 }
 
 // The same launch as a programmatic dependent launch (compute capability
@@ -33,20 +54,8 @@ void launch_kernel(const char* name, Kernel kernel, dim3 grid, dim3 block, size_
 // before it touches memory the previous kernels write.
 template <class Kernel, class... Args>
 void launch_kernel_overlapped(const char* name, Kernel kernel, dim3 grid, dim3 block, size_t shared_bytes,
-                              cudaStream_t stream, Args... args) {
-  if (grid.x == 0) return;
-  cudaLaunchAttribute overlap;
-  overlap.id = cudaLaunchAttributeProgrammaticStreamSerialization;
-  overlap.val.programmaticStreamSerializationAllowed = 1;
-  cudaLaunchConfig_t config = {};
-  config.gridDim = grid;
-  config.blockDim = block;
-  config.dynamicSmemBytes = shared_bytes;
-  config.stream = stream;
-  config.attrs = &overlap;
-  config.numAttrs = 1;
-  const cudaError_t err = cudaLaunchKernelEx(&config, kernel, args...);
-  if (err != cudaSuccess) throw_cuda_error(err, name, __FILE__, __LINE__);
+                              cudaStream_t stream, Args&&... args) {
+  detail::launch(/*overlapped=*/true, name, kernel, grid, block, shared_bytes, stream, std::forward<Args>(args)...);
 }
 
 // In a kernel launched by launch_kernel_overlapped: waits until the previous
