@@ -137,7 +137,7 @@ if has profile; then
   # METHOD.md; flushed caches would time the maps from DRAM, unlike a step).
   # Skips the first launches (warm-up), then averages PROFILE_COUNT.
   timeout ${PROFILE_TIMEOUT:-120} ncu --clock-control none --cache-control none --metrics gpu__time_duration.sum \
-    -k "regex:check_actions|step_envs|Select|Compact|finish_step|reset_envs|random_actions" \
+    -k "regex:check_actions|step_envs|reset_envs|random_actions" \
     --launch-skip ${PROFILE_SKIP:-600} --launch-count ${PROFILE_COUNT:-60} --print-summary per-kernel \
     "$build/perf/hexnav_bench" --device cuda --cuda-envs ${PROFILE_ENVS:-65536} --seconds 0.05 \
     >"$OUT/profile.log" 2>&1 && result[profile]=ok || result[profile]=FAILED

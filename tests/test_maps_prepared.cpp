@@ -119,23 +119,30 @@ TEST_CASE("the fallback pair is two distinct points at the sampler's clearance",
   REQUIRE(hexnav::has_clearance(v, p.fallback_goal, float(hexnav::kSamplerClearance)));
 }
 
+namespace {
+
+// The reference of has_clearance: asks every triangle, with no grid and no
+// box filter.
+bool clear_of_every_triangle(const PreparedMap& p, hexnav::Vec2 q, float clearance) {
+  if (!(q.x >= clearance && q.x <= 1.0f - clearance && q.y >= clearance && q.y <= 1.0f - clearance)) return false;
+  const double c2 = double(clearance) * double(clearance);
+  for (const hexnav::Triangle& t : p.triangles) {
+    if (hexnav::point_in_triangle(q, t.a, t.b, t.c)) return false;
+    if (hexnav::point_segment_distance2(q, t.a, t.b) < c2 || hexnav::point_segment_distance2(q, t.b, t.c) < c2 ||
+        hexnav::point_segment_distance2(q, t.c, t.a) < c2) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
 TEST_CASE("has_clearance agrees with the distance to every triangle near obstacles and away from them", "[maps][prepared]") {
-  // The reference asks every triangle, with no grid and no box filter.
   const PreparedMap p = hexnav::prepare_map(hexnav::generate_map("forest", 3, hexnav::parse_budget("complex")));
   const hexnav::MapView v = hexnav::view_of(p);
   const float clearance = float(hexnav::kSamplerClearance);
-  auto reference = [&](hexnav::Vec2 q) {
-    if (!(q.x >= clearance && q.x <= 1.0f - clearance && q.y >= clearance && q.y <= 1.0f - clearance)) return false;
-    const double c2 = double(clearance) * double(clearance);
-    for (const hexnav::Triangle& t : p.triangles) {
-      if (hexnav::point_in_triangle(q, t.a, t.b, t.c)) return false;
-      if (hexnav::point_segment_distance2(q, t.a, t.b) < c2 || hexnav::point_segment_distance2(q, t.b, t.c) < c2 ||
-          hexnav::point_segment_distance2(q, t.c, t.a) < c2) {
-        return false;
-      }
-    }
-    return true;
-  };
+  auto reference = [&](hexnav::Vec2 q) { return clear_of_every_triangle(p, q, clearance); };
   uint64_t state = 5;
   auto uniform = [&]() {
     state = state * 6364136223846793005ull + 1442695040888963407ull;
@@ -165,7 +172,8 @@ TEST_CASE("has_clearance agrees with the distance to every triangle near obstacl
   CHECK(total - clear > total / 10);
 }
 
-TEST_CASE("both_have_clearance walks boxes of many cells like has_clearance", "[maps][prepared]") {
+TEST_CASE("both_have_clearance agrees with the distance to every triangle over boxes of many cells",
+          "[maps][prepared]") {
   // A clearance of several grid cells: the paired walk crosses rows and
   // columns of cells, empty ones included, at different lengths per point.
   const PreparedMap p = hexnav::prepare_map(hexnav::generate_map("ruins", 2, hexnav::parse_budget("complex")));
@@ -179,7 +187,7 @@ TEST_CASE("both_have_clearance walks boxes of many cells like has_clearance", "[
   for (float clearance : {0.003f, 0.02f, 0.07f}) {
     for (int i = 0; i < 4000; ++i) {
       const hexnav::Vec2 a{uniform(), uniform()}, b{uniform(), uniform()};
-      const bool expected = hexnav::has_clearance(v, a, clearance) && hexnav::has_clearance(v, b, clearance);
+      const bool expected = clear_of_every_triangle(p, a, clearance) && clear_of_every_triangle(p, b, clearance);
       INFO("clearance " << clearance << ", (" << a.x << ", " << a.y << ") and (" << b.x << ", " << b.y << ")");
       REQUIRE(hexnav::both_have_clearance(v, a, b, clearance) == expected);
       agreements += expected;

@@ -141,24 +141,9 @@ HEXNAV_HD CellRange clearance_cells(Vec2 p, float clearance, int32_t n) {
   return grid_cells_of_box(p.x - clearance, p.y - clearance, p.x + clearance, p.y + clearance, n);
 }
 
-// p is at distance >= clearance from the border of D and from every obstacle
-// triangle (and inside none): the triangles listed in the grid cells of its
-// clearance box.
-HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
-  if (!inside_clearance_of_border(p, clearance)) return false;
-  const CellRange r = clearance_cells(p, clearance, m.grid_cells);
-  for (int32_t i = r.i0; i <= r.i1; ++i) {
-    for (int32_t j = r.j0; j <= r.j1; ++j) {
-      const int32_t cell = i * m.grid_cells + j;
-      for (int32_t k = m.cell_start[cell]; k < m.cell_start[cell + 1]; ++k) {
-        if (triangle_violates_clearance(p, m.triangles[m.cell_triangles[k]], clearance)) return false;
-      }
-    }
-  }
-  return true;
-}
-
-// has_clearance's walk of one point, a triangle or a cell at a time.
+// The walk over the triangles listed in the grid cells of p's clearance box,
+// a triangle or a cell at a time, until one violates the clearance (clear =
+// false) or all have been seen (clear = true).
 struct ClearanceWalk {
   Vec2 p;
   CellRange r;
@@ -171,7 +156,7 @@ struct ClearanceWalk {
     r = clearance_cells(p, clearance, m.grid_cells);
     i = r.i0;
     j = r.j0;
-    k = end = 0;  // the first advance loads cell (i0, j0)
+    k = end = 0;
     if (!done) open_cell(m);
   }
   HEXNAV_HD void open_cell(const MapView& m) {
@@ -198,6 +183,14 @@ struct ClearanceWalk {
     open_cell(m);
   }
 };
+
+// p is at distance >= clearance from the border of D and from every obstacle
+// triangle (and inside none).
+HEXNAV_HD bool has_clearance(const MapView& m, Vec2 p, float clearance) {
+  ClearanceWalk w(m, p, clearance);
+  while (!w.done) w.advance(m, clearance);
+  return w.clear;
+}
 
 // has_clearance(m, p, c) && has_clearance(m, q, c), the two walks advanced
 // together: on the GPU their dependent loads overlap, so a try's clearance
