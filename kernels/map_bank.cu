@@ -31,7 +31,7 @@ struct Packer {
 
 struct MapOffsets {
   size_t triangles, area, centroid, cell_start, cell_triangles, centroid_cell_start, centroid_cell_triangles,
-      free_triangles, free_area_cdf, free_area_guide;
+      free_triangles, free_area_cdf, free_area_guide, free_component, component_first, component_cdf;
   size_t global_occupancy, global_sdf, occupancy, sdf;
 };
 
@@ -51,6 +51,9 @@ size_t pack(Packer& p, const std::vector<const PreparedMap*>& maps, const std::v
     o.free_triangles = p.add(m.free_triangles);
     o.free_area_cdf = p.add(m.free_area_cdf);
     o.free_area_guide = p.add(m.free_area_guide);
+    o.free_component = p.add(m.free_component);
+    o.component_first = p.add(m.component_first);
+    o.component_cdf = p.add(m.component_cdf);
     if (!raster.empty()) {
       const RasterStatics& r = *raster[i];
       o.global_occupancy = p.add(r.global_occupancy);
@@ -142,6 +145,10 @@ void DeviceMapBank::upload(const std::vector<const PreparedMap*>& maps, const st
     v.free_area_guide = reinterpret_cast<const int32_t*>(base + o.free_area_guide);
     v.free_guide_bits = m.free_guide_bits;
     v.num_free = int32_t(m.free_triangles.size());
+    v.free_component = reinterpret_cast<const int32_t*>(base + o.free_component);
+    v.component_first = reinterpret_cast<const int32_t*>(base + o.component_first);
+    v.component_cdf = reinterpret_cast<const float*>(base + o.component_cdf);
+    v.num_components = int32_t(m.component_area.size());
     v.fallback_start = m.fallback_start;
     v.fallback_goal = m.fallback_goal;
     views[i] = v;

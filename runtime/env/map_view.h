@@ -32,6 +32,11 @@ struct MapView {
   const int32_t* free_area_guide = nullptr;  // [2^free_guide_bits + 1] (core/sampling.h)
   int32_t free_guide_bits = 0;
   int32_t num_free = 0;                      // F
+  // connected components (PreparedMap): the goal is drawn from the start's
+  const int32_t* free_component = nullptr;   // [F] non-decreasing
+  const int32_t* component_first = nullptr;  // [C + 1]
+  const float* component_cdf = nullptr;      // [F], last of each component = 1
+  int32_t num_components = 0;                // C
   // two points at the sampler's clearance, found when the map was prepared:
   // the last resort of the reset sampler, so a reset never loops forever
   Vec2 fallback_start, fallback_goal;

@@ -90,12 +90,21 @@ HEXNAV_HD int32_t choose_map_slot(const RngStream& rng, uint32_t episode, int32_
 
 // ---------------------------------------------------------- start and goal
 
-// Two uniform points of free space from one draw each (a try's start and
-// goal; their area-table searches run together).
+// A try's start and goal, from one draw each: the start uniform over the
+// free space, the goal uniform over the start's connected component (so
+// every task has a path). With one component (most maps) both come from
+// the whole free space and their area-table searches run together.
 HEXNAV_HD void sample_two_free_points(const MapView& m, const RngWords& w0, const RngWords& w1, Vec2* p0, Vec2* p1) {
   const float u[2] = {uniform01(w0.w[0]), uniform01(w1.w[0])};
   int32_t t[2];
-  pick_by_guided_cdf_n<2>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
+  if (m.num_components == 1) {
+    pick_by_guided_cdf_n<2>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
+  } else {
+    pick_by_guided_cdf_n<1>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
+    const int32_t c = m.free_component[t[0]];
+    const int32_t first = m.component_first[c];
+    t[1] = first + pick_by_cdf(m.component_cdf + first, m.component_first[c + 1] - first, u[1]);
+  }
   const Triangle& f0 = m.free_triangles[t[0]];
   const Triangle& f1 = m.free_triangles[t[1]];
   *p0 = point_in_triangle_at(f0.a, f0.b, f0.c, uniform01(w0.w[1]), uniform01(w0.w[2]));

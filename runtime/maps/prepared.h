@@ -29,16 +29,24 @@ struct PreparedMap {
   std::vector<int32_t> centroid_cell_start;      // [n*n + 1]
   std::vector<int32_t> centroid_cell_triangles;  // [T], ascending within a cell
 
-  // free space
+  // free space, its triangles grouped by connected component
+  // (maps/components.h), in triangulation order within a component
   std::vector<Triangle> free_triangles;  // CCW
   std::vector<float> free_area_cdf;      // [F] running sum of areas divided by the total, last = 1
+  std::vector<int32_t> free_component;   // [F] component of each free triangle, non-decreasing
+  std::vector<int32_t> component_first;  // [C + 1] first free triangle of each component, then F
+  // [F] the running area sum within each component divided by the
+  // component's area (last of each component = 1): the goal's draw from its
+  // start's component. With one component it equals free_area_cdf.
+  std::vector<float> component_cdf;
+  std::vector<double> component_area;    // [C] world units^2
   // its guide table (core/sampling.h): [2^free_guide_bits + 1] indices, so a
   // draw costs one dependent load rather than a binary search's log2(F)
   int32_t free_guide_bits = 0;
   std::vector<int32_t> free_area_guide;
-  // Two distinct points at clearance kSamplerClearance, found by a
-  // deterministic search (free triangle centroids, then a fine lattice):
-  // the reset sampler's last resort. prepare_map throws if none exist.
+  // Two distinct points of one component at clearance kSamplerClearance,
+  // found by a deterministic search (free triangle centroids, then a fine
+  // lattice): the reset sampler's last resort. prepare_map throws if none exist.
   Vec2 fallback_start, fallback_goal;
 };
 
