@@ -5,7 +5,9 @@
 // refresh_steps steps, which reads back which maps were used.
 #include <cuda_runtime_api.h>
 
+#include <algorithm>
 #include <climits>
+#include <sstream>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -18,6 +20,7 @@
 #include "env_step.h"
 #include "map_bank.h"
 #include "obs/cpu_obs.h"
+#include "observation_bank.h"
 #include "observe.h"
 
 namespace hexnav {
@@ -68,7 +71,10 @@ struct DeviceBuffer {
 class CudaBatchEnv final : public BatchEnv {
  public:
   explicit CudaBatchEnv(const EnvConfig& config)
-      : m_config(config), m_threads(resolve_threads(config.num_threads)), m_pool(config) {
+      : m_config(config),
+        m_threads(resolve_threads(config.num_threads)),
+        m_store(std::make_shared<MapStore>(config.map_store_bytes)),
+        m_pool(config, m_store) {
     HEXNAV_CUDA_CHECK(cudaGetDevice(&m_device));
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_stream, cudaStreamNonBlocking));
     HEXNAV_CUDA_CHECK(cudaStreamCreateWithFlags(&m_copy_stream, cudaStreamNonBlocking));
@@ -76,6 +82,10 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&m_h_bad_action), sizeof(int32_t), cudaHostAllocMapped));
     *m_h_bad_action = INT32_MAX;
     HEXNAV_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_st.host_bad_action), m_h_bad_action, 0));
+    HEXNAV_CUDA_CHECK(
+        cudaHostAlloc(reinterpret_cast<void**>(&m_h_state_error), sizeof(StateErrorRecord), cudaHostAllocMapped));
+    *m_h_state_error = StateErrorRecord{};
+    HEXNAV_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_d_state_error), m_h_state_error, 0));
 
     const int64_t B = config.num_envs;
     auto field = [&](const char* name, DType t, std::vector<int64_t> shape) {
@@ -85,20 +95,14 @@ class CudaBatchEnv final : public BatchEnv {
       m_views.push_back(v);
       return v.data;
     };
-    m_s.position = static_cast<Vec2*>(field("state/position", DType::float32, {B, 2}));
-    m_s.goal = static_cast<Vec2*>(field("state/goal", DType::float32, {B, 2}));
-    m_s.map_slot = static_cast<int32_t*>(field("state/map_slot", DType::int32, {B}));
-    m_s.map_id = static_cast<int32_t*>(field("state/map_id", DType::int32, {B}));
-    m_s.step_count = static_cast<int32_t*>(field("state/step_count", DType::int32, {B}));
-    m_s.episode = static_cast<uint32_t*>(field("state/episode", DType::uint32, {B}));
-    m_s.difficulty = static_cast<float*>(field("state/difficulty", DType::float32, {B}));
-    m_s.reward = static_cast<float*>(field("reward", DType::float32, {B}));
-    m_s.terminated = static_cast<uint8_t*>(field("terminated", DType::uint8, {B}));
-    m_s.truncated = static_cast<uint8_t*>(field("truncated", DType::uint8, {B}));
-    m_s.final_position = static_cast<Vec2*>(field("final/position", DType::float32, {B, 2}));
-    m_s.final_goal = static_cast<Vec2*>(field("final/goal", DType::float32, {B, 2}));
-    m_s.final_map_id = static_cast<int32_t*>(field("final/map_id", DType::int32, {B}));
-    for (BufferView v : observation_layout(config)) field(v.name.c_str(), v.dtype, v.shape);
+    for (BufferView v : state_layout(config)) field(v.name.c_str(), v.dtype, v.shape);
+    for (BufferView v : observation_layout(config)) {
+      v.data = field(v.name.c_str(), v.dtype, v.shape);
+      v.device = DeviceKind::cuda;
+      v.device_index = m_device;
+      m_obs_outputs.push_back(v);
+    }
+    m_s = env_arrays_of(m_views);
 
     // per-step scratch
     const int32_t step_blocks = step_blocks_for(int32_t(B));
@@ -120,7 +124,7 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.blocks_finished = small + 7;
     m_scratch.emplace_back(sizeof(Curriculum));
     m_st.curriculum = m_scratch.back().as<Curriculum>();
-    m_scratch.emplace_back(6 * sizeof(int64_t));
+    m_scratch.emplace_back(kStepTotals * sizeof(int64_t));
     m_st.totals = m_scratch.back().as<int64_t>();
     int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
@@ -130,19 +134,23 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.slot_used = m_scratch.back().as<uint8_t>();
     m_scratch.emplace_back(size_t(m_pool.size()) * 4);
     m_d_unused = m_scratch.back().as<int32_t>();
+    m_scratch.emplace_back(sizeof(unsigned long long));
+    m_states.refused = m_scratch.back().as<unsigned long long>();
+    HEXNAV_CUDA_CHECK(cudaMemset(m_states.refused, 0xff, sizeof(unsigned long long)));
 
     if (config.obs == ObsKind::hex) m_cell_order = std::make_unique<HexCellOrder>(config.hex.R);
-    if (config.obs == ObsKind::raster) m_raster.resize(size_t(m_pool.size()));
-    std::vector<int32_t> all(size_t(m_pool.size()));
-    for (int32_t s = 0; s < m_pool.size(); ++s) all[size_t(s)] = s;
-    upload_bank(all);
-    reset(config.seed);
+    m_obs_bank = std::make_unique<DeviceObservationBank>(config.obs);
+    upload_bank();
+    start(config.seed);
   }
 
   ~CudaBatchEnv() override {
     HEXNAV_CUDA_CHECK_NOTHROW(cudaStreamSynchronize(m_stream));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaStreamSynchronize(m_copy_stream));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_bad_action));
+    HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_state_error));
+    m_obs_bank.reset();
+    m_state_storage.clear();
     m_storage.clear();
     m_scratch.clear();
     m_banks[0].reset();
@@ -156,24 +164,8 @@ class CudaBatchEnv final : public BatchEnv {
 
   void reset(uint64_t seed) override {
     synchronize_stream();
-    m_seed = seed;
-    m_step_calls = 0;
-    m_pool.mark_all_unused();
-    upload_unused();
-    const Curriculum fresh_curriculum;
-    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.curriculum, &fresh_curriculum, sizeof(Curriculum),
-                                      cudaMemcpyHostToDevice, m_stream));
-    const int32_t small[8] = {INT32_MAX, 0, 0, 0, 0, 0, 0, 0};
-    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.bad_action, small, sizeof(small), cudaMemcpyHostToDevice, m_stream));
-    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.totals, 0, 6 * sizeof(int64_t), m_stream));
-    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.slot_used, 0, size_t(m_pool.size()), m_stream));
-    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.reward, 0, size_t(m_config.num_envs) * 4, m_stream));
-    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.terminated, 0, size_t(m_config.num_envs), m_stream));
-    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.truncated, 0, size_t(m_config.num_envs), m_stream));
-    launch_env_reset_all(m_s, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs, m_stream);
-    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
-    HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));  // pinned sources above go out of scope
-    *m_h_bad_action = INT32_MAX;
+    if (m_pool.reset(seed)) upload_bank();  // throws, changing nothing, for a bad seed
+    start(seed);
   }
 
   void step(const float* d_actions) override {
@@ -202,28 +194,83 @@ class CudaBatchEnv final : public BatchEnv {
     in.maps = bank().d_views();
     in.B = m_config.num_envs;
     in.max_triangles = bank().max_triangles();
-    switch (m_config.obs) {
-      case ObsKind::none:
-        return;
-      case ObsKind::hex:
-        launch_hex_observation(in, m_config.hex, m_cell_order->d_order(),
-                               HexOutputs{obs_f32("obs/E"), obs_u8("obs/tri_mask"), obs_f32("obs/centers"),
-                                          obs_u8("obs/cell_mask"), obs_f32("obs/nav")},
-                               m_stream);
-        return;
-      case ObsKind::tris:
-        launch_tris_observation(in, m_config.tris, TrisOutputs{obs_f32("obs/T"), obs_u8("obs/mask"), obs_f32("obs/nav")},
-                                m_stream);
-        return;
-      case ObsKind::raster:
-        launch_raster_observation(in, bank().d_raster(), m_config.raster, m_config.task,
-                                  RasterOutputs{obs_f32("obs/global"), obs_f32("obs/local"), obs_f32("obs/nav")},
-                                  m_stream);
-        return;
-    }
+    launch_observation(in, bank().d_raster(), m_obs_outputs);
   }
 
   void synchronize() override { throw_pending_error(/*wait=*/true); }
+
+  void observe_states(const int32_t* map_ids, const float* positions, const float* goals, int64_t n,
+                      const std::vector<BufferView>& out) override {
+    if (n < 0) throw Error("observe_states: n = " + std::to_string(n) + " must be >= 0");
+    check_state_observation_outputs(m_config, n, out, DeviceKind::cuda);
+    if (n == 0 || m_config.obs == ObsKind::none) return;
+    if (n > INT32_MAX) throw Error("observe_states: n = " + std::to_string(n) + " is over 2^31 - 1 rows");
+    check_device_pointer(map_ids, "map_ids");
+    check_device_pointer(positions, "positions");
+    check_device_pointer(goals, "goals");
+    const bool capturing = is_capturing();
+    if (!capturing) {
+      throw_pending_error(/*wait=*/false);
+      m_obs_bank->sync(*m_store, m_stream);
+    }
+    if (n > m_states.capacity) {
+      if (capturing) {
+        throw Error("observe_states: n = " + std::to_string(n) + " rows during a CUDA graph capture, but only " +
+                    std::to_string(m_states.capacity) + " are reserved: call reserve_states(n) before capturing");
+      }
+      reserve_states(n);
+    }
+    const Vec2* x = reinterpret_cast<const Vec2*>(positions);
+    const Vec2* g = reinterpret_cast<const Vec2*>(goals);
+    const int32_t bound = state_triangle_bound();
+    launch_resolve_states(m_obs_bank->d_table(), map_ids, x, g, n, bound, m_states, m_stream);
+    ObserveInputs in;
+    in.position = x;
+    in.goal = g;
+    in.map_slot = m_states.rows;
+    in.maps = m_states.row_views;
+    in.B = int32_t(n);
+    in.max_triangles = bound;
+    in.refused = m_states.refused;
+    launch_observation(in, m_states.row_raster, out);
+    launch_publish_state_error(map_ids, x, g, m_states, m_d_state_error, m_stream);
+  }
+
+  std::vector<BufferView> state_observation_buffers(int64_t n) override {
+    if (n < 0) throw Error("state_observation_buffers: n = " + std::to_string(n) + " must be >= 0");
+    std::vector<BufferView> out = observation_layout(m_config, n);
+    if (n > m_state_outputs_rows) {
+      synchronize_stream();
+      m_state_storage.clear();
+      for (const BufferView& v : out) m_state_storage.emplace_back(size_t(v.bytes()));
+      m_state_outputs_rows = n;
+    }
+    for (size_t i = 0; i < out.size(); ++i) {
+      out[i].data = m_state_storage[i].ptr;
+      out[i].device = DeviceKind::cuda;
+      out[i].device_index = m_device;
+    }
+    return out;
+  }
+
+  void reserve_states(int64_t n) override {
+    if (n <= m_states.capacity) return;
+    if (is_capturing()) throw Error("reserve_states: called during a CUDA graph capture");
+    synchronize_stream();
+    m_states_storage.clear();
+    m_states_storage.emplace_back(size_t(n) * sizeof(MapView));
+    m_states.row_views = m_states_storage.back().as<MapView>();
+    m_states_storage.emplace_back(size_t(n) * sizeof(RasterStaticsView));
+    m_states.row_raster = m_states_storage.back().as<RasterStaticsView>();
+    std::vector<int32_t> rows(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) rows[size_t(i)] = int32_t(i);
+    m_states_storage.emplace_back(size_t(n) * sizeof(int32_t));
+    m_states.rows = m_states_storage.back().as<int32_t>();
+    HEXNAV_CUDA_CHECK(cudaMemcpy(m_states.rows, rows.data(), rows.size() * sizeof(int32_t), cudaMemcpyHostToDevice));
+    m_states.capacity = n;
+  }
+
+  MapStore& map_store() override { return *m_store; }
 
   std::vector<BufferView> buffers() override { return m_views; }
 
@@ -235,16 +282,10 @@ class CudaBatchEnv final : public BatchEnv {
   }
 
   EnvStats stats() const override {
-    int64_t totals[6];
+    int64_t totals[kStepTotals];
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(totals, m_st.totals, sizeof(totals), cudaMemcpyDeviceToHost, m_stream));
     HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));
-    EnvStats s;
-    s.steps = totals[0];
-    s.resets = totals[1];
-    s.collisions = totals[2];
-    s.successes = totals[3];
-    s.truncations = totals[4];
-    s.fresh_resets = totals[5];
+    EnvStats s = stats_from_totals(totals);
     s.maps_generated = m_pool.maps_generated();
     s.generation_seconds = m_pool.generation_seconds();
     return s;
@@ -267,40 +308,146 @@ class CudaBatchEnv final : public BatchEnv {
 
   void synchronize_stream() { HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream)); }
 
-  // A refused step (non-finite action) is reported here; the device flag is
-  // cleared so stepping can go on.
-  // Without `wait`, the flag is read as the last finished step left it (each
-  // step's kernel writes it; a refused step's flag stays set on the device,
-  // so a step not yet seen is reported by a later call): no event, no query,
-  // nothing between the step's kernels in the stream.
+  bool is_capturing() const {
+    cudaStreamCaptureStatus capture = cudaStreamCaptureStatusNone;
+    HEXNAV_CUDA_CHECK(cudaStreamIsCapturing(m_stream, &capture));
+    return capture != cudaStreamCaptureStatusNone;
+  }
+
+  void check_device_pointer(const void* p, const char* what) const {
+    if (!p) throw Error(std::string("observe_states: ") + what + " is a null pointer");
+    cudaPointerAttributes attributes;
+    HEXNAV_CUDA_CHECK(cudaPointerGetAttributes(&attributes, p));
+    if (attributes.type != cudaMemoryTypeDevice && attributes.type != cudaMemoryTypeManaged) {
+      throw Error(std::string("observe_states: the CUDA backend takes ") + what +
+                  " in device memory (a CUDA tensor), got a host pointer");
+    }
+  }
+
+  // The triangles per map the state observations' shared memory is sized
+  // for: the bank's largest, at least 2048, so a graph captured early keeps
+  // working while larger maps arrive (a larger one is refused by row).
+  int32_t state_triangle_bound() {
+    if (m_state_triangle_bound < m_obs_bank->max_triangles()) {
+      m_state_triangle_bound = std::max(m_obs_bank->max_triangles(), 2048);
+      check_observation_fits(m_config, m_state_triangle_bound);
+    }
+    return m_state_triangle_bound;
+  }
+
+  // The observation kernels of the configuration's kind into `out`
+  // (observation_layout order).
+  void launch_observation(const ObserveInputs& in, const RasterStaticsView* raster,
+                          const std::vector<BufferView>& out) {
+    auto f32 = [&](size_t i) { return static_cast<float*>(out[i].data); };
+    auto u8 = [&](size_t i) { return static_cast<uint8_t*>(out[i].data); };
+    switch (m_config.obs) {
+      case ObsKind::none:
+        return;
+      case ObsKind::hex:
+        launch_hex_observation(in, m_config.hex, m_cell_order->d_order(),
+                               HexOutputs{f32(0), u8(1), f32(2), u8(3), f32(4)}, m_stream);
+        return;
+      case ObsKind::tris:
+        launch_tris_observation(in, m_config.tris, TrisOutputs{f32(0), u8(1), f32(2)}, m_stream);
+        return;
+      case ObsKind::raster:
+        launch_raster_observation(in, raster, m_config.raster, m_config.task, RasterOutputs{f32(0), f32(1), f32(2)},
+                                  m_stream);
+        return;
+    }
+  }
+
+  // Every environment starts its first episode of `seed` (the pool's maps
+  // are current on the device).
+  void start(uint64_t seed) {
+    m_seed = seed;
+    m_step_calls = 0;
+    upload_unused();
+    const Curriculum fresh_curriculum;
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.curriculum, &fresh_curriculum, sizeof(Curriculum),
+                                      cudaMemcpyHostToDevice, m_stream));
+    const int32_t small[8] = {INT32_MAX, 0, 0, 0, 0, 0, 0, 0};
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.bad_action, small, sizeof(small), cudaMemcpyHostToDevice, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.totals, 0, kStepTotals * sizeof(int64_t), m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.slot_used, 0, size_t(m_pool.size()), m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.outcome, 0, size_t(m_config.num_envs), m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.reward, 0, size_t(m_config.num_envs) * 4, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.terminated, 0, size_t(m_config.num_envs), m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.truncated, 0, size_t(m_config.num_envs), m_stream));
+    launch_env_reset_all(m_s, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs, m_stream);
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+    HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));  // pinned sources above go out of scope
+    *m_h_bad_action = INT32_MAX;
+  }
+
+  // A refused step (non-finite action) or observe_states (a bad row) is
+  // reported here; the device flag is cleared so stepping can go on.
+  // Without `wait`, the flags are read as the last finished kernels left them
+  // (each step's kernel writes the action flag, each observe_states the row
+  // record; a refused call's flag stays set on the device, so one not yet
+  // seen is reported by a later call): no event, no query, nothing between
+  // the step's kernels in the stream.
   void throw_pending_error(bool wait) {
     if (wait) HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));
     const int32_t bad = *static_cast<volatile const int32_t*>(m_h_bad_action);
-    if (bad == INT32_MAX) return;
+    const unsigned long long refused = static_cast<volatile StateErrorRecord*>(m_h_state_error)->code_row;
+    if (bad == INT32_MAX && refused == ~0ull) return;
     synchronize_stream();
-    const int32_t clear = INT32_MAX;
-    HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.bad_action, &clear, sizeof(clear), cudaMemcpyHostToDevice));
-    *m_h_bad_action = INT32_MAX;
-    throw Error("step: actions[" + std::to_string(bad / 2) + "][" + std::to_string(bad % 2) +
-                "] was not finite: that step and any queued after it were refused and changed no state");
+    if (bad != INT32_MAX) {
+      const int32_t clear = INT32_MAX;
+      HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.bad_action, &clear, sizeof(clear), cudaMemcpyHostToDevice));
+      *m_h_bad_action = INT32_MAX;
+      throw Error("step: actions[" + std::to_string(bad / 2) + "][" + std::to_string(bad % 2) +
+                  "] was not finite: that step and any queued after it were refused and changed no state");
+    }
+    const StateErrorRecord r = *m_h_state_error;
+    HEXNAV_CUDA_CHECK(cudaMemset(m_states.refused, 0xff, sizeof(unsigned long long)));
+    *m_h_state_error = StateErrorRecord{};
+    throw Error(describe_state_error(r));
+  }
+
+  static std::string describe_state_error(const StateErrorRecord& r) {
+    const std::string row = std::to_string(r.code_row >> 8);
+    auto pair = [](const float* v) {
+      std::ostringstream s;
+      s << "(" << v[0] << ", " << v[1] << ")";
+      return s.str();
+    };
+    std::string what;
+    switch (ObserveStateError(r.code_row & 0xff)) {
+      case ObserveStateError::unknown_map:
+        what = "map_ids[" + row + "] = " + std::to_string(r.map_id) +
+               " is not in the map store (unknown, or freed after its last pin)";
+        break;
+      case ObserveStateError::position_not_finite:
+        what = "positions[" + row + "] = " + pair(r.position) + " is not finite";
+        break;
+      case ObserveStateError::goal_not_finite:
+        what = "goals[" + row + "] = " + pair(r.goal) + " is not finite";
+        break;
+      case ObserveStateError::at_goal:
+        what = "row " + row + ": the agent is at its goal " + pair(r.goal) + ", which has no ego frame";
+        break;
+      case ObserveStateError::too_many_triangles:
+        what = "row " + row + ": map " + std::to_string(r.map_id) +
+               " has more triangles than the bound the call was launched (or captured) with";
+        break;
+    }
+    return "observe_states: " + what + ": that call and any queued after it were refused and wrote nothing";
   }
 
   // Packs every slot into the back bank on the copy stream, then makes it the
-  // front once the stepping stream has waited for the upload.
-  void upload_bank(const std::vector<int32_t>& changed_slots) {
-    if (m_config.obs == ObsKind::raster) {
-      parallel_for(int64_t(changed_slots.size()), m_threads, [&](int64_t i) {
-        const int32_t slot = changed_slots[size_t(i)];
-        m_raster[size_t(slot)] = compute_raster_statics(view_of(m_pool.map(slot)), m_config.raster);
-      });
-    }
+  // front once the stepping stream has waited for the upload; brings the
+  // observation bank up to the store.
+  void upload_bank() {
     std::vector<const PreparedMap*> maps(size_t(m_pool.size()));
     std::vector<int32_t> ids(size_t(m_pool.size()));
     std::vector<const RasterStatics*> raster;
     for (int32_t s = 0; s < m_pool.size(); ++s) {
       maps[size_t(s)] = &m_pool.map(s);
       ids[size_t(s)] = m_pool.map_id(s);
-      if (m_config.obs == ObsKind::raster) raster.push_back(&m_raster[size_t(s)]);
+      if (m_config.obs == ObsKind::raster) raster.push_back(m_pool.raster(s));
     }
     const int back = m_banks[m_front] ? 1 - m_front : m_front;
     if (!m_banks[back]) m_banks[back] = std::make_unique<DeviceMapBank>();
@@ -308,6 +455,7 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaStreamWaitEvent(m_stream, m_banks[back]->ready_event(), 0));
     m_front = back;
     check_observation_fits(m_config, m_banks[back]->max_triangles());
+    m_obs_bank->sync(*m_store, m_stream);
   }
 
   void upload_unused() {
@@ -320,39 +468,37 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.unused_head, &zero, sizeof(zero), cudaMemcpyHostToDevice));
   }
 
-  // Unbounded regime: replace the used maps by the next stream maps.
+  // Unbounded regime: replace the used maps no running episode is on by the
+  // next stream maps.
   void refresh() {
     synchronize_stream();
     std::vector<uint8_t> used(size_t(m_pool.size()));
     HEXNAV_CUDA_CHECK(cudaMemcpy(used.data(), m_st.slot_used, used.size(), cudaMemcpyDeviceToHost));
     m_pool.mark_used(used);
-    const std::vector<int32_t> replaced = m_pool.refresh();
-    if (!replaced.empty()) upload_bank(replaced);
+    std::vector<int32_t> map_slot(size_t(m_config.num_envs));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(map_slot.data(), m_s.map_slot, map_slot.size() * 4, cudaMemcpyDeviceToHost));
+    const std::vector<int32_t> replaced =
+        m_pool.refresh(slots_in_use(map_slot.data(), m_config.num_envs, m_pool.size()));
+    if (!replaced.empty()) upload_bank();
     synchronize_stream();
     upload_unused();
     HEXNAV_CUDA_CHECK(cudaMemset(m_st.slot_used, 0, size_t(m_pool.size())));
   }
 
-  float* obs_f32(const char* name) { return static_cast<float*>(find(name)); }
-  uint8_t* obs_u8(const char* name) { return static_cast<uint8_t*>(find(name)); }
-  void* find(const char* name) {
-    for (const BufferView& v : m_views) {
-      if (v.name == name) return v.data;
-    }
-    throw Error(std::string("internal: no buffer ") + name);
-  }
-
   EnvConfig m_config;
   int32_t m_threads;
+  std::shared_ptr<MapStore> m_store;
   MapPool m_pool;
   int m_device = 0;
   cudaStream_t m_stream = nullptr, m_copy_stream = nullptr;
   int32_t* m_h_bad_action = nullptr;  // pinned, mapped: written by the step kernel
+  StateErrorRecord* m_h_state_error = nullptr;  // pinned, mapped: written after each observe_states
+  StateErrorRecord* m_d_state_error = nullptr;  // its device address
   uint64_t m_seed = 0;
   int64_t m_step_calls = 0;
 
   std::vector<DeviceBuffer> m_storage, m_scratch;
-  std::vector<BufferView> m_views;
+  std::vector<BufferView> m_views, m_obs_outputs;
   EnvArrays m_s;
   StepDeviceState m_st;
   int32_t* m_d_unused = nullptr;
@@ -360,8 +506,15 @@ class CudaBatchEnv final : public BatchEnv {
 
   std::unique_ptr<DeviceMapBank> m_banks[2];
   int m_front = 0;
-  std::vector<RasterStatics> m_raster;
   std::unique_ptr<HexCellOrder> m_cell_order;
+
+  // observe_states
+  std::unique_ptr<DeviceObservationBank> m_obs_bank;
+  StateObservationScratch m_states;
+  std::vector<DeviceBuffer> m_states_storage;
+  std::vector<DeviceBuffer> m_state_storage;  // state_observation_buffers
+  int64_t m_state_outputs_rows = 0;
+  int32_t m_state_triangle_bound = 0;
 };
 
 }  // namespace

@@ -25,7 +25,7 @@ struct StepDeviceState {
   int32_t* unused_head = nullptr;     // [1] pool: next unused slot index
   int32_t* head_before = nullptr;     // [1] unused_head before this call's resets
   uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
-  int64_t* totals = nullptr;          // [6] steps, resets, collisions, successes, truncations, fresh
+  int64_t* totals = nullptr;          // [kStepTotals] counters since reset (finish_step_bookkeeping)
   int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
   int32_t reset_group_warps = 0;      // warps per reset: 0 sized per step (reset_group_warps), else 1, 2 or 4
 };

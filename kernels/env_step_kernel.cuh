@@ -48,20 +48,18 @@ constexpr unsigned kAllLanes = 0xffffffffu;
 // were written by other blocks' atomics: read from L2 (__ldcg).
 __device__ inline void finish_step(const StepDeviceState& st, const DevicePool& pool, int32_t B, int32_t first,
                                    int32_t n) {
-  const int32_t k = __ldcg(st.step_successes);
-  if (!first) *st.curriculum = curriculum_update(*st.curriculum, n, k);
   const int32_t head = *st.unused_head;
   *st.head_before = head;
   const int32_t left = pool.unused_count - head;
   const int32_t fresh = n < left ? n : (left > 0 ? left : 0);
   *st.unused_head = head + fresh;
   if (!first) {
-    st.totals[0] += B;
-    st.totals[1] += n;
-    st.totals[2] += __ldcg(st.step_collisions);
-    st.totals[3] += k;
-    st.totals[4] += __ldcg(st.step_truncations);
-    st.totals[5] += fresh;
+    StepTally t;
+    t.finished = n;
+    t.successes = __ldcg(st.step_successes);
+    t.collisions = __ldcg(st.step_collisions);
+    t.timeouts = __ldcg(st.step_truncations);
+    *st.curriculum = finish_step_bookkeeping(*st.curriculum, t, fresh, B, st.totals);
   }
   *st.step_successes = 0;
   *st.step_collisions = 0;
@@ -127,13 +125,11 @@ __global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, co
   const bool refused = *st.bad_action != INT32_MAX;  // refused step: nothing moves, nothing finishes
   bool done = false;
   if (e < B && !refused) {
-    done = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
-    if (done) {
-      const bool success = s.reward[e] > 0.0f;
-      if (success) atomicAdd(st.step_successes, 1);
-      if (s.terminated[e] && !success) atomicAdd(st.step_collisions, 1);
-      if (s.truncated[e]) atomicAdd(st.step_truncations, 1);
-    }
+    const Outcome o = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
+    done = is_finished(o);
+    if (o == Outcome::success) atomicAdd(st.step_successes, 1);
+    if (o == Outcome::collision) atomicAdd(st.step_collisions, 1);
+    if (o == Outcome::timeout) atomicAdd(st.step_truncations, 1);
   }
   const unsigned finished = __ballot_sync(kAllLanes, done);
   if (lane == 0) warp_counts[warp] = __popc(finished);

@@ -18,7 +18,17 @@ struct ObserveInputs {
   const MapView* maps = nullptr;      // [pool] device
   int32_t B = 0;
   int32_t max_triangles = 0;          // largest map in the bank (shared-memory sizing)
+  // observe_states: the first bad row's record (observation_bank.h); where
+  // it is set the kernels write nothing. Null for the environment's own.
+  const unsigned long long* refused = nullptr;  // [1] device
 };
+
+// Whether an observation kernel must write nothing (a refused observe_states).
+#if defined(__CUDACC__)
+__device__ inline bool observation_refused(const ObserveInputs& in) {
+  return in.refused && *in.refused != ~0ull;
+}
+#endif
 
 struct HexOutputs {
   float* E;            // [B, M, K, 12]

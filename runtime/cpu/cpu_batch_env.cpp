@@ -32,133 +32,194 @@ void check_actions(const float* actions, int32_t B) {
   }
 }
 
+// Rejects a state observe_states cannot observe, before anything is written.
+void check_states(const MapStore& store, const int32_t* map_ids, const Vec2* positions, const Vec2* goals,
+                  int64_t n) {
+  if (n > 0 && (!map_ids || !positions || !goals)) throw Error("observe_states: an input is a null pointer");
+  for (int64_t i = 0; i < n; ++i) {
+    const Vec2 x = positions[i], g = goals[i];
+    std::ostringstream msg;
+    if (!(std::isfinite(x.x) && std::isfinite(x.y))) {
+      msg << "observe_states: positions[" << i << "] = (" << x.x << ", " << x.y << ") is not finite";
+    } else if (!(std::isfinite(g.x) && std::isfinite(g.y))) {
+      msg << "observe_states: goals[" << i << "] = (" << g.x << ", " << g.y << ") is not finite";
+    } else if (x == g) {
+      msg << "observe_states: row " << i << ": the agent is at its goal (" << x.x << ", " << x.y
+          << "), which has no ego frame";
+    } else if (!store.find(map_ids[i]).map) {
+      msg << "observe_states: map_ids[" << i << "] = " << map_ids[i]
+          << " is not in the map store (unknown, or freed after its last pin)";
+    } else {
+      continue;
+    }
+    throw Error(msg.str());
+  }
+}
+
 class CpuBatchEnv final : public BatchEnv {
  public:
   explicit CpuBatchEnv(const EnvConfig& config)
-      : m_config(config), m_threads(resolve_threads(config.num_threads)), m_pool(config) {
-    const size_t B = size_t(config.num_envs);
-    m_position.resize(B);
-    m_goal.resize(B);
-    m_map_slot.resize(B);
-    m_map_id.resize(B);
-    m_step_count.resize(B);
-    m_episode.resize(B);
-    m_difficulty.resize(B);
-    m_reward.resize(B);
-    m_terminated.resize(B);
-    m_truncated.resize(B);
-    m_final_position.resize(B);
-    m_final_goal.resize(B);
-    m_final_map_id.resize(B);
-    m_done.resize(B);
-    m_obs_layout = observation_layout(config);
-    m_obs_storage.resize(m_obs_layout.size());
-    for (size_t i = 0; i < m_obs_layout.size(); ++i) {
-      m_obs_storage[i].assign(size_t(m_obs_layout[i].bytes()), 0);
-      m_obs_layout[i].data = m_obs_storage[i].data();
+      : m_config(config),
+        m_threads(resolve_threads(config.num_threads)),
+        m_store(std::make_shared<MapStore>(config.map_store_bytes)),
+        m_pool(config, m_store) {
+    m_buffers = state_layout(config);
+    const std::vector<BufferView> obs = observation_layout(config);
+    m_buffers.insert(m_buffers.end(), obs.begin(), obs.end());
+    m_storage.resize(m_buffers.size());
+    for (size_t i = 0; i < m_buffers.size(); ++i) {
+      m_storage[i].assign(size_t(m_buffers[i].bytes()), 0);
+      m_buffers[i].data = m_storage[i].data();
     }
+    m_obs_outputs.assign(m_buffers.end() - int64_t(obs.size()), m_buffers.end());
+    m_s = env_arrays_of(m_buffers);
+    m_done.resize(size_t(config.num_envs));
     m_colliders.resize(size_t(m_pool.size()));
     m_views.resize(size_t(m_pool.size()));
     m_map_ids.resize(size_t(m_pool.size()));
-    if (config.obs == ObsKind::raster) m_raster.resize(size_t(m_pool.size()));
-    std::vector<int32_t> all(size_t(m_pool.size()));
-    for (int32_t s = 0; s < m_pool.size(); ++s) all[size_t(s)] = s;
-    attach_slots(all);
-    reset(config.seed);
+    attach_all_slots();
+    start(config.seed);
   }
 
   const EnvConfig& config() const override { return m_config; }
 
   void reset(uint64_t seed) override {
-    m_seed = seed;
-    m_curriculum = Curriculum{};
-    m_stats = EnvStats{};
-    m_step_calls = 0;
-    m_pool.mark_all_unused();
-    const int32_t B = m_config.num_envs;
-    for (int32_t e = 0; e < B; ++e) m_done[size_t(e)] = 1;
-    std::fill(m_reward.begin(), m_reward.end(), 0.0f);
-    std::fill(m_terminated.begin(), m_terminated.end(), uint8_t(0));
-    std::fill(m_truncated.begin(), m_truncated.end(), uint8_t(0));
-    reset_finished(/*first=*/true);
-    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+    if (m_pool.reset(seed)) attach_all_slots();  // throws, changing nothing, for a bad seed
+    start(seed);
   }
 
   void step(const float* actions) override {
     const int32_t B = m_config.num_envs;
     check_actions(actions, B);
-    const EnvArrays s = arrays();
     const StepParams sp = step_params_of(m_config, m_seed);
     const auto blocked = [this](int32_t slot, Vec2 p, Vec2 q) { return m_colliders[size_t(slot)]->blocked(p, q); };
     const Vec2* a = reinterpret_cast<const Vec2*>(actions);
-    parallel_for(B, m_threads, [&](int64_t e) { m_done[size_t(e)] = step_env(s, int32_t(e), a[e], sp, blocked); });
+    parallel_for(B, m_threads, [&](int64_t e) { step_env(m_s, int32_t(e), a[e], sp, blocked); });
 
-    int32_t n = 0, k = 0, collisions = 0, truncations = 0;
+    StepTally tally;
     for (int32_t e = 0; e < B; ++e) {
-      if (!m_done[size_t(e)]) continue;
-      ++n;
-      k += m_reward[size_t(e)] > 0.0f;
-      collisions += m_terminated[size_t(e)] && m_reward[size_t(e)] == 0.0f;
-      truncations += m_truncated[size_t(e)];
+      const Outcome o = Outcome(m_s.outcome[e]);
+      count_outcome(tally, o);
+      m_done[size_t(e)] = is_finished(o);
     }
-    m_curriculum = curriculum_update(m_curriculum, n, k);
-    m_stats.steps += B;
-    m_stats.resets += n;
-    m_stats.successes += k;
-    m_stats.collisions += collisions;
-    m_stats.truncations += truncations;
-
+    const int32_t fresh = fresh_resets(pool_view(), tally.finished);
+    m_curriculum = finish_step_bookkeeping(m_curriculum, tally, fresh, B, m_totals);
     reset_finished(/*first=*/false);
     ++m_step_calls;
     if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) {
-      attach_slots(m_pool.refresh());
+      attach_slots(m_pool.refresh(slots_in_use(m_s.map_slot, B, m_pool.size())));
     }
     if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
   void observe() override {
+    observe_rows(m_config.num_envs, m_s.position, m_s.goal, m_obs_outputs, [&](int64_t e) {
+      const int32_t slot = m_s.map_slot[e];
+      return std::make_pair(&m_views[size_t(slot)], m_pool.raster(slot));
+    });
+  }
+
+  void observe_states(const int32_t* map_ids, const float* positions, const float* goals, int64_t n,
+                      const std::vector<BufferView>& out) override {
+    if (n < 0) throw Error("observe_states: n = " + std::to_string(n) + " must be >= 0");
+    check_state_observation_outputs(m_config, n, out, DeviceKind::cpu);
+    if (n == 0 || m_config.obs == ObsKind::none) return;
+    const Vec2* x = reinterpret_cast<const Vec2*>(positions);
+    const Vec2* g = reinterpret_cast<const Vec2*>(goals);
+    check_states(*m_store, map_ids, x, g, n);
+    // resolve every id once: the store holds each map while we read it
+    std::vector<StoredMap> maps(static_cast<size_t>(n));
+    std::vector<MapView> views(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) {
+      maps[size_t(i)] = m_store->find(map_ids[i]);
+      views[size_t(i)] = view_of(*maps[size_t(i)].map);
+    }
+    observe_rows(n, x, g, out, [&](int64_t i) { return std::make_pair(&views[size_t(i)], maps[size_t(i)].raster.get()); });
+  }
+
+  std::vector<BufferView> state_observation_buffers(int64_t n) override {
+    if (n < 0) throw Error("state_observation_buffers: n = " + std::to_string(n) + " must be >= 0");
+    std::vector<BufferView> out = observation_layout(m_config, n);
+    if (m_state_obs_storage.size() != out.size()) m_state_obs_storage.resize(out.size());
+    for (size_t i = 0; i < out.size(); ++i) {
+      if (m_state_obs_storage[i].size() < size_t(out[i].bytes())) m_state_obs_storage[i].resize(size_t(out[i].bytes()));
+      out[i].data = m_state_obs_storage[i].data();
+    }
+    return out;
+  }
+
+  void reserve_states(int64_t) override {}
+
+  MapStore& map_store() override { return *m_store; }
+
+  std::vector<BufferView> buffers() override { return m_buffers; }
+
+  Curriculum curriculum() const override { return m_curriculum; }
+
+  EnvStats stats() const override {
+    EnvStats s = stats_from_totals(m_totals);
+    s.maps_generated = m_pool.maps_generated();
+    s.generation_seconds = m_pool.generation_seconds();
+    s.reset_seconds = m_reset_seconds;
+    return s;
+  }
+
+ private:
+  // Every environment starts its first episode of `seed`.
+  void start(uint64_t seed) {
+    m_seed = seed;
+    m_curriculum = Curriculum{};
+    std::fill(std::begin(m_totals), std::end(m_totals), int64_t(0));
+    m_reset_seconds = 0;
+    m_step_calls = 0;
+    std::fill(m_done.begin(), m_done.end(), uint8_t(1));
     const int32_t B = m_config.num_envs;
+    std::fill(m_s.outcome, m_s.outcome + B, uint8_t(Outcome::running));
+    std::fill(m_s.reward, m_s.reward + B, 0.0f);
+    std::fill(m_s.terminated, m_s.terminated + B, uint8_t(0));
+    std::fill(m_s.truncated, m_s.truncated + B, uint8_t(0));
+    reset_finished(/*first=*/true);
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+  }
+
+  // Observations of n rows: map_of(i) gives row i's map view and raster statics.
+  template <class MapOf>
+  void observe_rows(int64_t n, const Vec2* x, const Vec2* g, const std::vector<BufferView>& out,
+                    const MapOf& map_of) {
+    auto f32 = [&](size_t i) { return static_cast<float*>(out[i].data); };
+    auto u8 = [&](size_t i) { return static_cast<uint8_t*>(out[i].data); };
     switch (m_config.obs) {
       case ObsKind::none:
         return;
       case ObsKind::hex: {
         const HexConfig& c = m_config.hex;
-        float* E = obs_f32(0);
-        uint8_t* tri_mask = obs_u8(1);
-        float* centers = obs_f32(2);
-        uint8_t* cell_mask = obs_u8(3);
-        float* nav = obs_f32(4);
+        float *E = f32(0), *centers = f32(2), *nav = f32(4);
+        uint8_t *tri_mask = u8(1), *cell_mask = u8(3);
         const int64_t MK = int64_t(c.M) * c.K_cell;
-        parallel_for(B, m_threads, [&](int64_t e) {
+        parallel_for(n, m_threads, [&](int64_t e) {
           thread_local HexScratch scratch;
-          build_hex_observation(m_views[size_t(m_map_slot[size_t(e)])], m_position[size_t(e)], m_goal[size_t(e)], c,
-                                scratch, E + e * MK * kTriangleFeatures, tri_mask + e * MK, centers + e * c.M * 2,
-                                cell_mask + e * c.M, nav + e * kNavFeatures);
+          build_hex_observation(*map_of(e).first, x[e], g[e], c, scratch, E + e * MK * kTriangleFeatures,
+                                tri_mask + e * MK, centers + e * c.M * 2, cell_mask + e * c.M, nav + e * kNavFeatures);
         });
         return;
       }
       case ObsKind::tris: {
         const TrisConfig& c = m_config.tris;
-        float* T = obs_f32(0);
-        uint8_t* mask = obs_u8(1);
-        float* nav = obs_f32(2);
-        parallel_for(B, m_threads, [&](int64_t e) {
+        float *T = f32(0), *nav = f32(2);
+        uint8_t* mask = u8(1);
+        parallel_for(n, m_threads, [&](int64_t e) {
           thread_local TrisScratch scratch;
-          build_tris_observation(m_views[size_t(m_map_slot[size_t(e)])], m_position[size_t(e)], m_goal[size_t(e)], c,
-                                 scratch, T + e * int64_t(c.n_max) * kTriangleFeatures, mask + e * c.n_max,
-                                 nav + e * kNavFeatures);
+          build_tris_observation(*map_of(e).first, x[e], g[e], c, scratch, T + e * int64_t(c.n_max) * kTriangleFeatures,
+                                 mask + e * c.n_max, nav + e * kNavFeatures);
         });
         return;
       }
       case ObsKind::raster: {
         const RasterConfig& c = m_config.raster;
-        float* global = obs_f32(0);
-        float* local = obs_f32(1);
-        float* nav = obs_f32(2);
-        parallel_for(B, m_threads, [&](int64_t e) {
-          const int32_t slot = m_map_slot[size_t(e)];
-          build_raster_observation(m_views[size_t(slot)], m_raster[size_t(slot)], m_position[size_t(e)],
-                                   m_goal[size_t(e)], c, m_config.task, global + e * 4 * int64_t(c.G) * c.G,
+        float *global = f32(0), *local = f32(1), *nav = f32(2);
+        parallel_for(n, m_threads, [&](int64_t e) {
+          const auto [view, raster] = map_of(e);
+          build_raster_observation(*view, *raster, x[e], g[e], c, m_config.task, global + e * 4 * int64_t(c.G) * c.G,
                                    local + e * 4 * int64_t(c.P) * c.P, nav + e * kNavFeatures);
         });
         return;
@@ -166,56 +227,21 @@ class CpuBatchEnv final : public BatchEnv {
     }
   }
 
-  std::vector<BufferView> buffers() override {
-    const int64_t B = m_config.num_envs;
-    auto view = [](const char* name, void* data, DType t, std::vector<int64_t> shape) {
-      return make_buffer_view(name, t, std::move(shape), data);
-    };
-    std::vector<BufferView> out = {
-        view("state/position", m_position.data(), DType::float32, {B, 2}),
-        view("state/goal", m_goal.data(), DType::float32, {B, 2}),
-        view("state/map_slot", m_map_slot.data(), DType::int32, {B}),
-        view("state/map_id", m_map_id.data(), DType::int32, {B}),
-        view("state/step_count", m_step_count.data(), DType::int32, {B}),
-        view("state/episode", m_episode.data(), DType::uint32, {B}),
-        view("state/difficulty", m_difficulty.data(), DType::float32, {B}),
-        view("reward", m_reward.data(), DType::float32, {B}),
-        view("terminated", m_terminated.data(), DType::uint8, {B}),
-        view("truncated", m_truncated.data(), DType::uint8, {B}),
-        view("final/position", m_final_position.data(), DType::float32, {B, 2}),
-        view("final/goal", m_final_goal.data(), DType::float32, {B, 2}),
-        view("final/map_id", m_final_map_id.data(), DType::int32, {B}),
-    };
-    for (const BufferView& v : m_obs_layout) out.push_back(v);
-    return out;
+  PoolView pool_view() const {
+    PoolView pool;
+    pool.maps = m_views.data();
+    pool.map_ids = m_map_ids.data();
+    pool.size = m_pool.size();
+    pool.unused_slots = m_pool.unused_slots().data();
+    pool.unused_head = m_pool.unused_head();
+    pool.unused_count = int32_t(m_pool.unused_slots().size());
+    return pool;
   }
 
-  Curriculum curriculum() const override { return m_curriculum; }
-
-  EnvStats stats() const override {
-    EnvStats s = m_stats;
-    s.maps_generated = m_pool.maps_generated();
-    s.generation_seconds = m_pool.generation_seconds();
-    return s;
-  }
-
- private:
-  EnvArrays arrays() {
-    EnvArrays s;
-    s.position = m_position.data();
-    s.goal = m_goal.data();
-    s.map_slot = m_map_slot.data();
-    s.map_id = m_map_id.data();
-    s.step_count = m_step_count.data();
-    s.episode = m_episode.data();
-    s.difficulty = m_difficulty.data();
-    s.reward = m_reward.data();
-    s.terminated = m_terminated.data();
-    s.truncated = m_truncated.data();
-    s.final_position = m_final_position.data();
-    s.final_goal = m_final_goal.data();
-    s.final_map_id = m_final_map_id.data();
-    return s;
+  void attach_all_slots() {
+    std::vector<int32_t> all(size_t(m_pool.size()));
+    for (int32_t s = 0; s < m_pool.size(); ++s) all[size_t(s)] = s;
+    attach_slots(all);
   }
 
   // (Re)builds what the backend keeps per pool slot.
@@ -226,9 +252,6 @@ class CpuBatchEnv final : public BatchEnv {
       m_colliders[size_t(slot)] = std::make_unique<EmbreeCollider>(map);
       m_views[size_t(slot)] = view_of(map);
       m_map_ids[size_t(slot)] = m_pool.map_id(slot);
-      if (m_config.obs == ObsKind::raster) {
-        m_raster[size_t(slot)] = compute_raster_statics(m_views[size_t(slot)], m_config.raster);
-      }
     });
   }
 
@@ -242,59 +265,43 @@ class CpuBatchEnv final : public BatchEnv {
     }
     const int32_t count = int32_t(m_resetting.size());
     if (count == 0) return;
-    PoolView pool;
-    pool.maps = m_views.data();
-    pool.map_ids = m_map_ids.data();
-    pool.size = m_pool.size();
-    pool.unused_slots = m_pool.unused_slots().data();
-    pool.unused_head = m_pool.unused_head();
-    pool.unused_count = int32_t(m_pool.unused_slots().size());
-    const EnvArrays s = arrays();
+    const PoolView pool = pool_view();
     const StepParams sp = step_params_of(m_config, m_seed);
     const float mean = m_curriculum.mean;
     const auto blocked = [this](int32_t slot, Vec2 p, Vec2 q) { return m_colliders[size_t(slot)]->blocked(p, q); };
     parallel_for(count, m_threads, [&](int64_t rank) {
       const int32_t e = m_resetting[size_t(rank)];
-      const uint32_t episode = first ? 0u : m_episode[size_t(e)] + 1u;
-      reset_env(s, e, episode, int32_t(rank), pool, mean, sp, blocked);
+      const uint32_t episode = first ? 0u : m_s.episode[e] + 1u;
+      reset_env(m_s, e, episode, int32_t(rank), pool, mean, sp, blocked);
     });
-    const int32_t fresh = fresh_resets(pool, count);
     m_slots_taken.resize(size_t(count));
-    for (int32_t i = 0; i < count; ++i) m_slots_taken[size_t(i)] = m_map_slot[size_t(m_resetting[size_t(i)])];
-    m_pool.record_resets(fresh, m_slots_taken.data(), count);
-    if (!first) {
-      m_stats.fresh_resets += fresh;
-      m_stats.reset_seconds += now_seconds() - t0;
-    }
+    for (int32_t i = 0; i < count; ++i) m_slots_taken[size_t(i)] = m_s.map_slot[m_resetting[size_t(i)]];
+    m_pool.record_resets(fresh_resets(pool, count), m_slots_taken.data(), count);
+    if (!first) m_reset_seconds += now_seconds() - t0;
   }
-
-  float* obs_f32(size_t i) { return static_cast<float*>(m_obs_layout[i].data); }
-  uint8_t* obs_u8(size_t i) { return static_cast<uint8_t*>(m_obs_layout[i].data); }
 
   EnvConfig m_config;
   int32_t m_threads;
+  std::shared_ptr<MapStore> m_store;
   MapPool m_pool;
   uint64_t m_seed = 0;
   Curriculum m_curriculum;
-  EnvStats m_stats;
+  int64_t m_totals[kStepTotals] = {};
+  double m_reset_seconds = 0;
   int64_t m_step_calls = 0;
 
   // per pool slot
   std::vector<std::unique_ptr<EmbreeCollider>> m_colliders;
   std::vector<MapView> m_views;
   std::vector<int32_t> m_map_ids;
-  std::vector<RasterStatics> m_raster;
 
-  // state and outputs, SoA
-  std::vector<Vec2> m_position, m_goal, m_final_position, m_final_goal;
-  std::vector<int32_t> m_map_slot, m_map_id, m_step_count, m_final_map_id;
-  std::vector<uint32_t> m_episode;
-  std::vector<float> m_difficulty, m_reward;
-  std::vector<uint8_t> m_terminated, m_truncated, m_done;
+  // state, outputs and observations, SoA (state_layout, observation_layout)
+  std::vector<BufferView> m_buffers, m_obs_outputs;
+  std::vector<std::vector<uint8_t>> m_storage;
+  EnvArrays m_s;
+  std::vector<uint8_t> m_done;
   std::vector<int32_t> m_resetting, m_slots_taken;
-
-  std::vector<BufferView> m_obs_layout;
-  std::vector<std::vector<uint8_t>> m_obs_storage;
+  std::vector<std::vector<uint8_t>> m_state_obs_storage;
 };
 
 }  // namespace

@@ -10,6 +10,8 @@
 
 #include "env/buffers.h"
 #include "env/config.h"
+#include "env/batch_logic.h"
+#include "env/map_store.h"
 #include "env/step_logic.h"
 
 namespace hexnav {
@@ -27,6 +29,9 @@ struct EnvStats {
   double reset_seconds = 0;      // wall time inside resets (CPU backend)
   double fresh_fraction() const { return resets ? double(fresh_resets) / double(resets) : 0.0; }
 };
+
+// EnvStats from the step counters (finish_step_bookkeeping's totals).
+EnvStats stats_from_totals(const int64_t* totals);
 
 class BatchEnv {
  public:
@@ -60,24 +65,62 @@ class BatchEnv {
   // CUDA graph; nullptr for the CPU backend.
   virtual void* native_stream() const { return nullptr; }
 
-  // Every buffer the backend owns: "state/position" [B,2], "state/goal" [B,2],
-  // "state/map_slot" [B] int32, "state/map_id" [B] int32 (global map id),
-  // "state/step_count" [B] int32, "state/episode" [B] uint32,
-  // "state/difficulty" [B], "reward" [B], "terminated" [B] uint8,
-  // "truncated" [B] uint8, "final/position" [B,2], "final/goal" [B,2],
-  // "final/map_id" [B] int32 (valid where terminated or truncated), and the
-  // observation buffers under "obs/..." (obs_buffer_names()).
+  // Every buffer the backend owns, as state_layout() and
+  // observation_layout() describe them.
   virtual std::vector<BufferView> buffers() = 0;
   BufferView buffer(const std::string& name);
+
+  // Observations of N given states (DESIGN section 3): row i of every output
+  // is the observation of an agent at positions[i] with goal goals[i] on the
+  // map map_ids[i] (a map store id, resident), bit for bit what the
+  // environment's own observation of that state is. Inputs: map_ids [N]
+  // int32, positions [N, 2] and goals [N, 2] float32 world units; `out`: the
+  // buffers of observation_layout(config(), N) (names, dtypes, shapes and
+  // device are checked); all on the backend's device. N = 0 does nothing.
+  // An unknown or freed map id, a non-finite position or goal, or an agent
+  // at its goal is an error naming the row and the value, and nothing is
+  // written: thrown here on the CPU; found on the device by CUDA and thrown
+  // by the next synchronising call (synchronize(), step(), observe_states).
+  // CUDA: stream-ordered on native_stream(), allocates nothing once
+  // reserve_states() covers N and the map bank is current, and can be
+  // captured in a CUDA graph.
+  virtual void observe_states(const int32_t* map_ids, const float* positions, const float* goals, int64_t n,
+                              const std::vector<BufferView>& out) = 0;
+  // Library-owned output buffers for observe_states of n rows, on the
+  // backend's device, valid until a call with a larger n (or the env's end).
+  virtual std::vector<BufferView> state_observation_buffers(int64_t n) = 0;
+  // Sizes the scratch of observe_states for n rows (before a CUDA graph
+  // capture, which cannot allocate).
+  virtual void reserve_states(int64_t n) = 0;
+
+  // The store of the maps this environment references (its pool's, and
+  // those that other holders such as a replay pin).
+  virtual MapStore& map_store() = 0;
 
   virtual Curriculum curriculum() const = 0;
   virtual EnvStats stats() const = 0;
 };
 
-// The observation buffer names and shapes of a configuration, e.g. for hex:
-// obs/E [B,M,K,12], obs/tri_mask [B,M,K] u8, obs/centers [B,M,2],
-// obs/cell_mask [B,M] u8, obs/nav [B,7].
-std::vector<BufferView> observation_layout(const EnvConfig& config);
+// The state and step-output buffers of a configuration (no data):
+// "state/position" [B,2], "state/goal" [B,2], "state/map_slot" [B] int32,
+// "state/map_id" [B] int32 (global map id), "state/step_count" [B] int32,
+// "state/episode" [B] uint32, "state/difficulty" [B], "outcome" [B] uint8
+// (Outcome), "reward" [B], "terminated" [B] uint8, "truncated" [B] uint8,
+// "final/position" [B,2], "final/goal" [B,2], "final/map_id" [B] int32
+// (valid where the outcome is not running).
+std::vector<BufferView> state_layout(const EnvConfig& config);
+// EnvArrays pointing into buffers laid out by state_layout.
+EnvArrays env_arrays_of(const std::vector<BufferView>& buffers);
+
+// The observation buffer names and shapes of a configuration for `rows`
+// observations (default B), e.g. for hex: obs/E [rows,M,K,12], obs/tri_mask
+// [rows,M,K] u8, obs/centers [rows,M,2], obs/cell_mask [rows,M] u8, obs/nav [rows,7].
+std::vector<BufferView> observation_layout(const EnvConfig& config, int64_t rows = -1);
+
+// Checks that `out` is laid out as observation_layout(config, n) on `device`;
+// throws hexnav::Error naming the first buffer that is not.
+void check_state_observation_outputs(const EnvConfig& config, int64_t n, const std::vector<BufferView>& out,
+                                     DeviceKind device);
 
 // The step constants of a configuration and seed, as both backends pass
 // them to the shared step code (clearance = alpha / 4).

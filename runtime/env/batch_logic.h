@@ -21,7 +21,8 @@ struct EnvArrays {
   uint32_t* episode = nullptr;    // [B] episodes started by this environment, minus one
   float* difficulty = nullptr;    // [B] the episode's t
   // step outputs
-  float* reward = nullptr;            // [B]
+  uint8_t* outcome = nullptr;         // [B] Outcome of this step
+  float* reward = nullptr;            // [B] reward_of(outcome)
   uint8_t* terminated = nullptr;      // [B] 0/1
   uint8_t* truncated = nullptr;       // [B] 0/1
   Vec2* final_position = nullptr;     // [B] pre-reset state where finished
@@ -40,26 +41,26 @@ struct PoolView {
 };
 
 // Moves environment e by its action and writes its flags and reward; where
-// it finished, also the pre-reset final state. Returns whether it finished.
+// it finished, also the pre-reset final state. Returns the step's outcome.
 // `blocked(slot, p, q)` is the backend's segment query on the map in a slot.
 template <class Blocked>
-HEXNAV_HD bool step_env(const EnvArrays& s, int32_t e, Vec2 action, const StepParams& sp, const Blocked& blocked) {
+HEXNAV_HD Outcome step_env(const EnvArrays& s, int32_t e, Vec2 action, const StepParams& sp, const Blocked& blocked) {
   const int32_t slot = s.map_slot[e];
   const int32_t count = s.step_count[e] + 1;
   const StepOutcome o = step_one(s.position[e], s.goal[e], action, count, sp,
                                  [&](Vec2 p, Vec2 q) { return blocked(slot, p, q); });
   s.position[e] = o.position;
   s.step_count[e] = count;
-  s.reward[e] = o.success ? 1.0f : 0.0f;
-  s.terminated[e] = o.terminated ? 1 : 0;
-  s.truncated[e] = o.truncated ? 1 : 0;
-  const bool done = o.terminated || o.truncated;
-  if (done) {
+  s.outcome[e] = uint8_t(o.outcome);
+  s.reward[e] = reward_of(o.outcome);
+  s.terminated[e] = is_terminated(o.outcome) ? 1 : 0;
+  s.truncated[e] = o.outcome == Outcome::timeout ? 1 : 0;
+  if (is_finished(o.outcome)) {
     s.final_position[e] = o.position;
     s.final_goal[e] = s.goal[e];
     s.final_map_id[e] = s.map_id[e];
   }
-  return done;
+  return o.outcome;
 }
 
 // What a reset draws before its start and goal: difficulty and map slot.

@@ -27,6 +27,16 @@ void require_at_least(int64_t v, int64_t lo, const char* name) {
 
 }  // namespace
 
+uint64_t stream_map_seed(const EnvConfig& c, uint64_t seed, int64_t n) {
+  if (c.map_stream == MapStream::held_out) return kHeldOutSeedBase + uint64_t(n);
+  if (seed >= kMaxStreamSeed) {
+    reject("seed = " + show(seed) + " must be < 2^23 = " + show(kMaxStreamSeed) +
+           " in the unbounded regime (its map seeds (seed * 256 + rank) * 2^32 + n stay below the held-out "
+           "seeds 2^63 + n)");
+  }
+  return ((seed * 256 + uint64_t(c.rank)) << 32) + uint64_t(n);
+}
+
 void validate_config(const EnvConfig& c) {
   require_at_least(c.num_envs, 1, "num_envs");
   require_at_least(c.num_threads, 0, "num_threads");
@@ -66,6 +76,9 @@ void validate_config(const EnvConfig& c) {
   require_at_least(c.pool_size, 1, "pool_size");
   require_at_least(c.refresh_steps, 1, "refresh_steps");
   require_at_least(c.generator_threads, 0, "generator_threads");
+  require_at_least(c.map_store_bytes, 0, "map_store_bytes");
+  if (c.rank < 0 || c.rank > 255) reject("rank = " + show(c.rank) + " must be in [0, 255]");
+  if (c.regime == Regime::unbounded) stream_map_seed(c, c.seed, 0);
   if (c.regime == Regime::bounded &&
       int64_t(c.bounded_seeds) * int64_t(c.generators.size()) > int64_t(1) << 30) {
     reject("bounded pool of " + show(int64_t(c.bounded_seeds) * int64_t(c.generators.size())) + " maps is too large");

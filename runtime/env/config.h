@@ -13,6 +13,11 @@ namespace hexnav {
 enum class Backend { cpu, cuda };
 enum class Regime { bounded, unbounded };
 enum class ObsKind { none, hex, tris, raster };
+// Which seeds the unbounded regime's map stream uses (DESIGN section 2).
+enum class MapStream {
+  training,  // seed S, rank r: map seeds (S * 256 + r) * 2^32 + n, n = 0, 1, ...
+  held_out,  // ID-Unseen evaluation: map seeds 2^63 + n, whatever the seed
+};
 
 // Task constants.
 struct TaskConfig {
@@ -71,15 +76,29 @@ struct EnvConfig {
   Budget budget;                      // default complex (64x256)
   Regime regime = Regime::unbounded;
   int32_t bounded_seeds = 1000;       // bounded: seeds [seed_base, seed_base + n) of each generator
-  uint64_t seed_base = 0;             // first map seed (ID-Unseen evaluation: 1000000)
+  uint64_t seed_base = 0;             // bounded: first map seed (the same for every training seed and rank)
+  MapStream map_stream = MapStream::training;  // unbounded: the stream's map seeds (stream_map_seed)
+  int32_t rank = 0;                   // data-parallel rank in [0, 256): its own map stream
   int32_t pool_size = 4096;           // unbounded: maps resident at once
   int32_t refresh_steps = 64;         // unbounded: used maps replaced every this many steps
   int32_t generator_threads = 0;      // unbounded: host threads generating ahead, 0 = all cores
+  // Bound on the host bytes of the maps the map store holds (the pool's and
+  // those other holders pin, env/map_store.h); 0: no bound.
+  int64_t map_store_bytes = 0;
   // Explicit maps (e.g. loaded from files): when non-empty the pool is
   // exactly these maps, in this order (map id = index), drawn from as in the
   // bounded regime; generators, regime and seeds are then ignored.
   std::vector<std::shared_ptr<const Map>> maps;
 };
+
+// Seeds of the training stream: S < 2^23, so (S * 256 + r) * 2^32 + n stays
+// below the held-out seeds 2^63 + n.
+constexpr uint64_t kMaxStreamSeed = uint64_t(1) << 23;
+constexpr uint64_t kHeldOutSeedBase = uint64_t(1) << 63;
+
+// The map seed of the unbounded stream's map n for episode seed `seed`.
+// Throws hexnav::Error for a training seed >= kMaxStreamSeed.
+uint64_t stream_map_seed(const EnvConfig& config, uint64_t seed, int64_t n);
 
 // Throws hexnav::Error naming the first impossible setting (M < 1, s <= 0,
 // K_cell < 1, R < 0, an empty or unknown generator list, ...).

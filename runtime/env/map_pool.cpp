@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <climits>
 
 #include "core/error.h"
 #include "maps/generators.h"
+#include "obs/cpu_obs.h"
 
 namespace hexnav {
 namespace {
@@ -19,8 +21,18 @@ int32_t thread_count(int32_t requested) {
   return std::max(1, int32_t(std::thread::hardware_concurrency()));
 }
 
-std::shared_ptr<const PreparedMap> build_map(const std::string& generator, uint64_t seed, const Budget& budget) {
-  return std::make_shared<const PreparedMap>(prepare_map(generate_map(generator, seed, budget)));
+// A prepared map with what the configuration's observation needs beside it.
+StoredMap stored_map_of(const Map& map, const EnvConfig& config) {
+  StoredMap s;
+  s.map = std::make_shared<const PreparedMap>(prepare_map(map));
+  if (config.obs == ObsKind::raster) {
+    s.raster = std::make_shared<const RasterStatics>(compute_raster_statics(view_of(*s.map), config.raster));
+  }
+  return s;
+}
+
+StoredMap build_map(const EnvConfig& config, const std::string& generator, uint64_t seed) {
+  return stored_map_of(generate_map(generator, seed, config.budget), config);
 }
 
 }  // namespace
@@ -29,15 +41,25 @@ std::string stream_generator(const EnvConfig& config, int64_t n) {
   return config.generators[size_t(n % int64_t(config.generators.size()))];
 }
 
-MapPool::MapPool(const EnvConfig& config) : m_config(config), m_start_time(now_seconds()) {
+std::vector<uint8_t> slots_in_use(const int32_t* map_slot, int32_t B, int32_t pool_size) {
+  std::vector<uint8_t> in_use(size_t(pool_size), 0);
+  for (int32_t e = 0; e < B; ++e) {
+    if (map_slot[e] >= 0 && map_slot[e] < pool_size) in_use[size_t(map_slot[e])] = 1;
+  }
+  return in_use;
+}
+
+MapPool::MapPool(const EnvConfig& config, std::shared_ptr<MapStore> store)
+    : m_config(config), m_store(std::move(store)), m_start_time(now_seconds()) {
   const int32_t threads = thread_count(config.generator_threads);
   if (!config.maps.empty()) {
+    m_config.regime = Regime::bounded;
     m_slots.resize(config.maps.size());
     for (size_t i = 0; i < config.maps.size(); ++i) {
-      m_slots[i].map = std::make_shared<const PreparedMap>(prepare_map(*config.maps[i]));
+      m_slots[i].map = stored_map_of(*config.maps[i], m_config);
       m_slots[i].id = int32_t(i);
+      m_store->insert(m_slots[i].id, m_slots[i].map);
     }
-    m_config.regime = Regime::bounded;
     return;
   }
   if (config.regime == Regime::bounded) {
@@ -50,8 +72,7 @@ MapPool::MapPool(const EnvConfig& config) : m_config(config), m_start_time(now_s
       for (int64_t i; (i = next.fetch_add(1)) < int64_t(m_slots.size());) {
         const int32_t g = int32_t(i / N), s = int32_t(i % N);
         try {
-          m_slots[size_t(i)].map = build_map(config.generators[size_t(g)], config.seed_base + uint64_t(s),
-                                             config.budget);
+          m_slots[size_t(i)].map = build_map(config, config.generators[size_t(g)], config.seed_base + uint64_t(s));
           m_slots[size_t(i)].id = int32_t(i);
         } catch (const std::exception& e) {
           std::lock_guard<std::mutex> lock(failure_mutex);
@@ -64,18 +85,19 @@ MapPool::MapPool(const EnvConfig& config) : m_config(config), m_start_time(now_s
     work();
     for (auto& t : pool) t.join();
     if (!failure.empty()) throw Error("bounded map pool: " + failure);
+    for (const Slot& s : m_slots) m_store->insert(s.id, s.map);
     m_maps_generated = int64_t(m_slots.size());
     return;
   }
 
   // Unbounded: workers generate the stream ahead, at most one pool's worth.
   m_lookahead = config.pool_size;
-  for (int32_t t = 0; t < threads; ++t) m_workers.emplace_back([this] { worker(); });
   m_slots.resize(size_t(config.pool_size));
+  m_stream_seed = config.seed;
+  restart_stream(config.seed);
+  for (int32_t t = 0; t < threads; ++t) m_workers.emplace_back([this] { worker(); });
   try {
-    for (int32_t s = 0; s < config.pool_size; ++s) {
-      m_slots[size_t(s)].map = take_next_stream_map(&m_slots[size_t(s)].id);
-    }
+    fill_from_stream();
   } catch (...) {
     {
       std::lock_guard<std::mutex> lock(m_mutex);
@@ -85,7 +107,6 @@ MapPool::MapPool(const EnvConfig& config) : m_config(config), m_start_time(now_s
     for (auto& t : m_workers) t.join();
     throw;
   }
-  rebuild_unused();
 }
 
 MapPool::~MapPool() {
@@ -97,49 +118,87 @@ MapPool::~MapPool() {
   for (auto& t : m_workers) t.join();
 }
 
+void MapPool::restart_stream(uint64_t seed) {
+  {
+    std::lock_guard<std::mutex> lock(m_mutex);
+    ++m_epoch;
+    m_worker_seed = seed;
+    m_generated.clear();
+    m_failures.clear();
+    m_next_to_generate = 0;
+    m_next_to_take = 0;
+  }
+  m_wanted.notify_all();
+  m_refreshed = false;
+}
+
+void MapPool::fill_from_stream() {
+  for (Slot& slot : m_slots) {
+    slot.map = take_next_stream_map(&slot.id);
+    slot.used = false;
+    m_store->insert(slot.id, slot.map);
+  }
+  rebuild_unused();
+}
+
+void MapPool::release_slots() {
+  std::vector<int32_t> ids;
+  for (const Slot& s : m_slots) {
+    if (s.map.map) ids.push_back(s.id);
+  }
+  m_store->unpin(ids.data(), int64_t(ids.size()));
+  for (Slot& s : m_slots) s.map = StoredMap{};
+}
+
 void MapPool::worker() {
   for (;;) {
     int64_t n;
+    uint64_t epoch, seed;
     {
       std::unique_lock<std::mutex> lock(m_mutex);
       m_wanted.wait(lock, [&] { return m_stop || m_next_to_generate < m_next_to_take + m_lookahead; });
       if (m_stop) return;
       n = m_next_to_generate++;
+      epoch = m_epoch;
+      seed = m_worker_seed;
     }
     const double t0 = now_seconds();
-    std::shared_ptr<const PreparedMap> map;
+    StoredMap map;
     std::string failure;
     try {
-      map = build_map(stream_generator(m_config, n), m_config.seed_base + uint64_t(n), m_config.budget);
+      map = build_map(m_config, stream_generator(m_config, n), stream_map_seed(m_config, seed, n));
     } catch (const std::exception& e) {
       failure = e.what();
     }
     const double dt = now_seconds() - t0;
     {
       std::lock_guard<std::mutex> lock(m_mutex);
-      if (map) {
+      m_generation_seconds += dt;
+      if (epoch != m_epoch) continue;  // the stream was rewound meanwhile
+      if (map.map) {
         m_generated[n] = std::move(map);
         ++m_maps_generated;
       } else {
         m_failures[n] = failure;
       }
-      m_generation_seconds += dt;
     }
     m_ready.notify_all();
   }
 }
 
-std::shared_ptr<const PreparedMap> MapPool::take_next_stream_map(int32_t* id) {
+StoredMap MapPool::take_next_stream_map(int32_t* id) {
   std::unique_lock<std::mutex> lock(m_mutex);
-  const int64_t n = m_next_to_take++;
+  const int64_t n = m_next_to_take;
+  if (n > INT32_MAX) throw Error("unbounded map stream: map ids beyond 2^31 - 1 (reset the environment)");
+  ++m_next_to_take;
   *id = int32_t(n);
   m_wanted.notify_all();
   m_ready.wait(lock, [&] { return m_generated.count(n) || m_failures.count(n); });
   if (m_failures.count(n)) {
     throw Error("unbounded map stream: map " + std::to_string(n) + " (" + stream_generator(m_config, n) +
-                " seed " + std::to_string(m_config.seed_base + uint64_t(n)) + "): " + m_failures[n]);
+                " seed " + std::to_string(stream_map_seed(m_config, m_worker_seed, n)) + "): " + m_failures[n]);
   }
-  auto map = std::move(m_generated[n]);
+  StoredMap map = std::move(m_generated[n]);
   m_generated.erase(n);
   return map;
 }
@@ -163,26 +222,61 @@ void MapPool::mark_used(const std::vector<uint8_t>& used) {
   }
 }
 
-void MapPool::mark_all_unused() {
-  for (Slot& s : m_slots) s.used = false;
-  if (m_config.regime == Regime::unbounded) {
-    rebuild_unused();  // every slot
-  } else {
+bool MapPool::reset(uint64_t seed) {
+  if (!streaming()) {
+    for (Slot& s : m_slots) s.used = false;
     m_unused.clear();
     m_unused_head = 0;
+    return false;
   }
+  const uint64_t first_seed = stream_map_seed(m_config, seed, 0);  // throws for a bad seed
+  const bool same_stream = first_seed == stream_map_seed(m_config, m_stream_seed, 0);
+  if (same_stream && !m_refreshed) {  // the slots hold the stream's first maps already
+    for (Slot& s : m_slots) s.used = false;
+    rebuild_unused();
+    return false;
+  }
+  if (!same_stream) {
+    // Map ids are stream indices: another stream's map n would take an id
+    // that a holder's pin still means for this stream's map n.
+    const int64_t others = m_store->stats().pins - int64_t(m_slots.size());
+    if (others > 0) {
+      throw Error("reset(seed = " + std::to_string(seed) + "): the map store holds " + std::to_string(others) +
+                  " pins of other holders on maps of seed " + std::to_string(m_stream_seed) +
+                  "'s stream, whose map ids the new stream would reuse: unpin them first");
+    }
+  }
+  release_slots();
+  m_stream_seed = seed;
+  restart_stream(seed);
+  fill_from_stream();
+  return true;
 }
 
-std::vector<int32_t> MapPool::refresh() {
+std::vector<int32_t> MapPool::refresh(const std::vector<uint8_t>& in_use) {
   std::vector<int32_t> replaced;
-  if (m_config.regime != Regime::unbounded) return replaced;
+  if (!streaming()) return replaced;
   for (int32_t s = 0; s < size(); ++s) {
     Slot& slot = m_slots[size_t(s)];
-    if (!slot.used) continue;
-    slot.map = take_next_stream_map(&slot.id);
+    if (!slot.used || (size_t(s) < in_use.size() && in_use[size_t(s)])) continue;
+    int32_t id;
+    StoredMap next = take_next_stream_map(&id);
+    m_store->unpin(&slot.id, 1);
+    try {
+      m_store->insert(id, next);
+    } catch (...) {
+      m_store->insert(slot.id, slot.map);  // just released: fits again
+      std::lock_guard<std::mutex> lock(m_mutex);
+      m_generated[id] = std::move(next);
+      --m_next_to_take;
+      throw;
+    }
+    slot.map = std::move(next);
+    slot.id = id;
     slot.used = false;
     replaced.push_back(s);
   }
+  if (!replaced.empty()) m_refreshed = true;
   rebuild_unused();
   return replaced;
 }

@@ -226,11 +226,24 @@ HEXNAV_HD EgoFrame ego_frame_of(Vec2 x, Vec2 g, float* length = nullptr) {
   return {x, dx / L, dy / L};
 }
 
+// What a step did to an episode, written per environment and step as data
+// (the "outcome" buffer): the curriculum, the statistics and the front ends
+// read it, never the reward.
+enum class Outcome : uint8_t {
+  running = 0,    // the episode goes on
+  success = 1,    // accepted move into the goal disc: terminated, reward 1
+  collision = 2,  // refused move: terminated, reward 0
+  timeout = 3,    // t_max steps without termination: truncated
+};
+
+// DESIGN section 2's sparse reward, from the outcome.
+HEXNAV_HD float reward_of(Outcome o) { return o == Outcome::success ? 1.0f : 0.0f; }
+HEXNAV_HD bool is_terminated(Outcome o) { return o == Outcome::success || o == Outcome::collision; }
+HEXNAV_HD bool is_finished(Outcome o) { return o != Outcome::running; }
+
 struct StepOutcome {
-  Vec2 position;     // after the move (unchanged when blocked)
-  bool success;      // reward 1
-  bool terminated;   // success or collision
-  bool truncated;    // step count reached t_max without termination
+  Vec2 position;    // after the move (unchanged when blocked)
+  Outcome outcome;
 };
 
 // One environment's step. `action` is in the ego frame, already checked to
@@ -243,18 +256,51 @@ HEXNAV_HD StepOutcome step_one(Vec2 x, Vec2 g, Vec2 action, int32_t step_count, 
   const Vec2 a{clampf(action.x, -1.0f, 1.0f), clampf(action.y, -1.0f, 1.0f)};
   const Vec2 aw = rotate_from_ego(f, a);
   const Vec2 proposal{x.x + sp.alpha * aw.x, x.y + sp.alpha * aw.y};
-  StepOutcome out;
   const bool collided = blocked(x, proposal);
-  out.position = collided ? x : proposal;
   bool success = false;
   if (!collided) {
     const float dx = proposal.x - g.x, dy = proposal.y - g.y;
     success = sqrtf(dx * dx + dy * dy) < sp.epsilon;
   }
-  out.success = success;
-  out.terminated = collided || success;
-  out.truncated = !out.terminated && step_count >= sp.t_max;
-  return out;
+  // terminated wins over truncation
+  const Outcome o = collided  ? Outcome::collision
+                    : success ? Outcome::success
+                    : step_count >= sp.t_max ? Outcome::timeout
+                                             : Outcome::running;
+  return {collided ? x : proposal, o};
+}
+
+// ------------------------------------------------------------ bookkeeping
+
+// One step's finished episodes, by outcome (integer counts: exact in any order).
+struct StepTally {
+  int32_t finished = 0, successes = 0, collisions = 0, timeouts = 0;
+};
+
+HEXNAV_HD void count_outcome(StepTally& t, Outcome o) {
+  t.finished += is_finished(o);
+  t.successes += o == Outcome::success;
+  t.collisions += o == Outcome::collision;
+  t.timeouts += o == Outcome::timeout;
+}
+
+// Counters since reset, in this order: env-steps, resets, collisions,
+// successes, truncations, fresh resets.
+constexpr int32_t kStepTotals = 6;
+
+// The bookkeeping after a step of B environments, for every backend: the
+// curriculum update from the step's tally (DESIGN section 2: episodes
+// finish, the curriculum updates, then the resets draw t) and the counters,
+// `fresh` of whose resets took unused pool maps.
+HEXNAV_HD Curriculum finish_step_bookkeeping(Curriculum c, const StepTally& t, int32_t fresh, int32_t B,
+                                             int64_t* totals) {
+  totals[0] += B;
+  totals[1] += t.finished;
+  totals[2] += t.collisions;
+  totals[3] += t.successes;
+  totals[4] += t.timeouts;
+  totals[5] += fresh;
+  return curriculum_update(c, t.finished, t.successes);
 }
 
 }  // namespace hexnav
