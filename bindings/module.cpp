@@ -306,7 +306,7 @@ const std::vector<std::string>& observation_setting_names() {
 
 const std::vector<std::string>& env_setting_names() {
   static const std::vector<std::string> names = {
-      "num_envs", "device", "obs", "generators", "budget", "regime", "seed", "bounded_seeds", "seed_base",
+      "num_envs", "device", "obs", "generators", "budget", "regime", "seed", "bounded_seeds", "seed_base", "map_stream", "rank", "map_store_bytes",
       "pool_size", "refresh_steps", "num_threads", "generator_threads", "fixed_difficulty", "alpha", "epsilon",
       "t_max", "tries_per_level", "s", "R", "M", "K_cell", "K", "n_max", "G", "P", "rho", "static_resolution",
       "observe_on_step", "maps"};
@@ -402,6 +402,19 @@ EnvSettings env_settings_from(const nb::kwargs& kwargs) {
       c.bounded_seeds = int32_setting(value, name);
     } else if (name == "seed_base") {
       c.seed_base = uint64_setting(value, name);
+    } else if (name == "map_stream") {
+      const std::string v = nb::isinstance<nb::str>(value) ? nb::cast<std::string>(value) : repr_of(value);
+      if (v == "training") {
+        c.map_stream = MapStream::training;
+      } else if (v == "held-out") {
+        c.map_stream = MapStream::held_out;
+      } else {
+        fail("map_stream = " + repr_of(value) + " is not a map stream (known: 'training', 'held-out')");
+      }
+    } else if (name == "rank") {
+      c.rank = int32_setting(value, name);
+    } else if (name == "map_store_bytes") {
+      c.map_store_bytes = int64_t(uint64_setting(value, name));
     } else if (name == "pool_size") {
       c.pool_size = int32_setting(value, name);
     } else if (name == "refresh_steps") {
@@ -459,6 +472,9 @@ nb::dict config_dict(const EnvConfig& c) {
   d["seed"] = c.seed;
   d["bounded_seeds"] = c.bounded_seeds;
   d["seed_base"] = c.seed_base;
+  d["map_stream"] = c.map_stream == MapStream::training ? "training" : "held-out";
+  d["rank"] = c.rank;
+  d["map_store_bytes"] = c.map_store_bytes;
   d["pool_size"] = c.pool_size;
   d["refresh_steps"] = c.refresh_steps;
   d["num_threads"] = c.num_threads;
@@ -609,6 +625,7 @@ class PyBatchEnv {
     nb::gil_scoped_release release;  // map generation can take a while
     m_env = make_batch_env(settings.config);
     m_views = m_env->buffers();
+    m_episode_seed = settings.config.seed;
   }
 
   ~PyBatchEnv() {
@@ -623,6 +640,14 @@ class PyBatchEnv {
   std::mutex& mutex() { return m_mutex; }
   double age_seconds() const { return now_seconds() - m_created; }
 
+  // The seed of the last reset (the constructor's at first): it names the
+  // unbounded regime's map stream.
+  uint64_t episode_seed() const { return m_episode_seed; }
+  void reset(uint64_t seed) {
+    m_env->reset(seed);
+    m_episode_seed = seed;
+  }
+
   // Which device index the CUDA backend's buffers live on.
   int32_t device_index() const { return m_views.empty() ? 0 : m_views.front().device_index; }
 
@@ -632,6 +657,7 @@ class PyBatchEnv {
   std::vector<nb::object> m_maps;  // keeps the Python maps alive (their C++ maps are shared anyway)
   std::mutex m_mutex;              // one call into the env at a time (the GIL is released inside)
   double m_created;
+  uint64_t m_episode_seed = 0;
 };
 
 #if defined(HEXNAV_WITH_CUDA)
@@ -716,6 +742,95 @@ nb::dict buffers(PyBatchEnv& self) {
   return out;
 }
 
+// Arrays over `views` (memory the env owns), holding a reference to the env.
+nb::dict arrays_of(PyBatchEnv& self, const std::vector<BufferView>& views, const std::string& strip = "") {
+  nb::handle owner = nb::find(&self);
+  nb::dict out;
+  for (const BufferView& v : views) {
+    std::vector<size_t> shape(v.shape.begin(), v.shape.end());
+    nb::object array;
+    if (v.device == DeviceKind::cpu) {
+      nb::ndarray<nb::numpy> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                               nb::device::cpu::value, 0);
+      array = a.cast(nb::rv_policy::reference);
+    } else {
+      nb::ndarray<nb::pytorch> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                                 nb::device::cuda::value, v.device_index);
+      array = a.cast(nb::rv_policy::reference);
+    }
+    const std::string name = v.name.compare(0, strip.size(), strip) == 0 ? v.name.substr(strip.size()) : v.name;
+    out[name.c_str()] = array;
+  }
+  return out;
+}
+
+// An input array of observe_states: `dtype` [n] or [n, 2], C-contiguous, on the env's device.
+nb::ndarray<nb::ro> checked_state_input(PyBatchEnv& self, nb::handle h, const char* name, nb::dlpack::dtype dtype,
+                                        const char* dtype_name, int64_t n, bool pairs) {
+  const bool cuda = self.on_cuda();
+  const std::string want = std::string(dtype_name) + " [" + (n < 0 ? std::string("N") : std::to_string(n)) +
+                           (pairs ? ", 2]" : "]") + " C-contiguous " +
+                           (cuda ? "CUDA tensor on cuda:" + std::to_string(self.device_index()) : "array on the cpu");
+  nb::ndarray<nb::ro> a;
+  if (!nb::try_cast(h, a, false)) {
+    fail(std::string("observe_states: ") + name + " must be a " + want + ", got a " + type_name_of(h));
+  }
+  const bool shape_ok = a.ndim() == (pairs ? 2u : 1u) && (n < 0 || a.shape(0) == size_t(n)) &&
+                        (!pairs || a.shape(1) == 2);
+  const bool contiguous = shape_ok && a.stride(a.ndim() - 1) == 1 && (!pairs || a.shape(0) <= 1 || a.stride(0) == 2);
+  const bool device_ok = cuda ? a.device_type() == nb::device::cuda::value && a.device_id() == self.device_index()
+                              : a.device_type() == nb::device::cpu::value;
+  if (a.dtype() != dtype || !shape_ok || !device_ok || !contiguous) {
+    fail(std::string("observe_states: ") + name + " must be a " + want + ", got " + dtype_text(a.dtype()) + " " +
+         shape_text(a) + (contiguous || !shape_ok ? "" : " (strided)") + " on " +
+         device_text(a.device_type(), a.device_id()));
+  }
+  return a;
+}
+
+nb::dict observe_states(PyBatchEnv& self, nb::handle map_ids, nb::handle positions, nb::handle goals) {
+  nb::ndarray<nb::ro> ids = checked_state_input(self, map_ids, "map_ids", nb::dtype<int32_t>(), "int32", -1, false);
+  const int64_t n = int64_t(ids.shape(0));
+  nb::ndarray<nb::ro> x = checked_state_input(self, positions, "positions", nb::dtype<float>(), "float32", n, true);
+  nb::ndarray<nb::ro> g = checked_state_input(self, goals, "goals", nb::dtype<float>(), "float32", n, true);
+  std::vector<BufferView> out;
+  {
+    nb::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(self.mutex());
+    if (self.on_cuda()) wait_for_device();
+    out = self.env().state_observation_buffers(n);
+    self.env().observe_states(static_cast<const int32_t*>(ids.data()), static_cast<const float*>(x.data()),
+                              static_cast<const float*>(g.data()), n, out);
+    if (self.on_cuda()) self.env().synchronize();
+  }
+  return arrays_of(self, out, "obs/");
+}
+
+nb::dict map_store_stats(PyBatchEnv& self) {
+  const MapStoreStats s = self.env().map_store().stats();
+  nb::dict d;
+  d["maps"] = s.maps;
+  d["bytes"] = s.bytes;
+  d["pins"] = s.pins;
+  d["max_bytes"] = s.max_bytes;
+  return d;
+}
+
+void change_pins(PyBatchEnv& self, nb::handle ids, bool pin) {
+  nb::ndarray<nb::ro, nb::device::cpu> a;
+  if (!nb::try_cast(ids, a, false) || a.dtype() != nb::dtype<int32_t>() || a.ndim() != 1 ||
+      (a.shape(0) > 1 && a.stride(0) != 1)) {
+    fail(std::string(pin ? "pin_maps" : "unpin_maps") + ": map ids must be a contiguous int32 [N] array on the cpu");
+  }
+  std::lock_guard<std::mutex> lock(self.mutex());
+  const int32_t* p = static_cast<const int32_t*>(a.data());
+  if (pin) {
+    self.env().map_store().pin(p, int64_t(a.shape(0)));
+  } else {
+    self.env().map_store().unpin(p, int64_t(a.shape(0)));
+  }
+}
+
 nb::dict buffer_pointers(PyBatchEnv& self) {
   nb::dict out;
   for (const BufferView& v : self.views()) out[v.name.c_str()] = reinterpret_cast<uintptr_t>(v.data);
@@ -770,7 +885,7 @@ PyMap map_of(PyBatchEnv& self, int64_t map_id) {
   } else {
     if (map_id < 0) fail("map_of: map id " + std::to_string(map_id) + " is negative");
     generator = stream_generator(c, map_id);
-    seed = c.seed_base + uint64_t(map_id);
+    seed = stream_map_seed(c, self.episode_seed(), map_id);
   }
   nb::gil_scoped_release release;
   return PyMap(generate_map(generator, seed, c.budget));
@@ -860,7 +975,8 @@ NB_MODULE(_hexnav, m) {
           "Builds the environments (and their maps) and resets them with `seed`. Settings (EnvConfig, defaults "
           "of DESIGN sections 2-3): num_envs, device ('cpu', 'cuda', None = cuda where a device answers), obs "
           "('hex', 'tris', 'raster', 'none'), generators, budget, regime ('bounded', 'unbounded'), seed, "
-          "bounded_seeds, seed_base, pool_size, refresh_steps, num_threads, generator_threads, fixed_difficulty "
+          "bounded_seeds, seed_base, map_stream ('training', 'held-out'), rank, map_store_bytes, pool_size, "
+          "refresh_steps, num_threads, generator_threads, fixed_difficulty "
           "(None = the curriculum), alpha, epsilon, t_max, tries_per_level, s, R, M, K_cell, n_max, G, P, rho, "
           "static_resolution, observe_on_step (False: step() leaves the observation to observe()), maps (a list of "
           "hexnav.Map: exactly these maps). Unknown names and impossible values "
@@ -884,7 +1000,7 @@ NB_MODULE(_hexnav, m) {
             const uint64_t v = seed.is_none() ? s.config().seed : uint64_setting(seed, "seed");
             nb::gil_scoped_release release;
             std::lock_guard<std::mutex> lock(s.mutex());
-            s.env().reset(v);
+            s.reset(v);
           },
           "seed"_a = nb::none(),
           "Resets every environment (the constructor's seed unless one is given) and computes the observation.")
@@ -916,7 +1032,8 @@ NB_MODULE(_hexnav, m) {
       .def("buffers", &buffers,
            "dict name -> array over the env's own memory (no copy): NumPy on cpu, PyTorch CUDA tensors on cuda. "
            "Names: state/position, state/goal, state/map_slot, state/map_id, state/step_count, state/episode, "
-           "state/difficulty, reward, terminated, truncated, final/position, final/goal, final/map_id, obs/...")
+           "state/difficulty, outcome (0 running, 1 success, 2 collision, 3 timeout), reward, terminated, truncated, "
+           "final/position, final/goal, final/map_id, obs/...")
       .def("buffer_pointers", &buffer_pointers, "dict name -> the address of the C++ buffer (an int).")
       .def(
           "curriculum",
@@ -936,5 +1053,17 @@ NB_MODULE(_hexnav, m) {
       .def("stats", &stats,
            "Counters since the last reset (steps, resets, collisions, successes, truncations, fresh_resets, "
            "fresh_fraction) and map generation (maps_generated, generation_seconds, maps_per_second).")
-      .def("map_of", &map_of, "map_id"_a, "The Map behind a global map id (explicit maps, or regenerated).");
+      .def("map_of", &map_of, "map_id"_a, "The Map behind a global map id (explicit maps, or regenerated).")
+      .def("observe_states", &observe_states, "map_ids"_a, "positions"_a, "goals"_a,
+           "Observations of N given states (map id, position, goal), bit for bit the environment's own: map_ids "
+           "int32 [N], positions and goals float32 [N, 2], on the env's device (NumPy on cpu, CUDA tensors on "
+           "cuda). Returns a dict like the observation (E, tri_mask, ... with N rows) over env-owned memory, "
+           "overwritten by the next call. The maps must be in the map store (pinned, or in the pool). Bad input "
+           "raises hexnav.Error naming the row and value, and writes nothing.")
+      .def("map_store_stats", &map_store_stats,
+           "The map store: {'maps': resident, 'bytes': their host bytes, 'pins', 'max_bytes': the bound (0: none)}.")
+      .def("pin_maps", [](PyBatchEnv& s, nb::handle ids) { change_pins(s, ids, true); }, "map_ids"_a,
+           "Pins resident maps (int32 [N]) so they stay resolvable after the pool replaces them.")
+      .def("unpin_maps", [](PyBatchEnv& s, nb::handle ids) { change_pins(s, ids, false); }, "map_ids"_a,
+           "Releases pins taken by pin_maps; a map is freed with its last pin.");
 }

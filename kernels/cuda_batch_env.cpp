@@ -179,10 +179,19 @@ class CudaBatchEnv final : public BatchEnv {
     if (attributes.type != cudaMemoryTypeDevice && attributes.type != cudaMemoryTypeManaged) {
       throw Error("step: the CUDA backend takes actions in device memory (a CUDA tensor), got a host pointer");
     }
+    if (m_refresh_due) {
+      // at the start of the next step, so the last step's final states keep their maps until then
+      if (capture != cudaStreamCaptureStatusNone) {
+        throw Error("step: the unbounded pool refreshes at this step (every refresh_steps steps), which reads "
+                    "the device: it cannot be captured in a CUDA graph; capture the steps between refreshes");
+      }
+      refresh();
+      m_refresh_due = false;
+    }
     launch_env_step(m_s, d_actions, device_pool(), step_params_of(m_config, m_seed), m_st, m_config.num_envs,
                     m_stream);  // the step kernel copies bad_action to m_h_bad_action
     ++m_step_calls;
-    if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) refresh();
+    m_refresh_due = m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0;
     if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
@@ -363,6 +372,7 @@ class CudaBatchEnv final : public BatchEnv {
   void start(uint64_t seed) {
     m_seed = seed;
     m_step_calls = 0;
+    m_refresh_due = false;
     upload_unused();
     const Curriculum fresh_curriculum;
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.curriculum, &fresh_curriculum, sizeof(Curriculum),
@@ -496,6 +506,7 @@ class CudaBatchEnv final : public BatchEnv {
   StateErrorRecord* m_d_state_error = nullptr;  // its device address
   uint64_t m_seed = 0;
   int64_t m_step_calls = 0;
+  bool m_refresh_due = false;  // the pool refreshes at the start of the next step
 
   std::vector<DeviceBuffer> m_storage, m_scratch;
   std::vector<BufferView> m_views, m_obs_outputs;

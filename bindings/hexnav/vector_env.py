@@ -17,12 +17,12 @@ pre-reset final state of the environments that finished is in
 (n = the number of environments that finished on this step, possibly 0).
 Constructed with ``final_obs=True``, ``info["final_obs"]`` also holds the
 observation of those final states (a dict like the observation, with a
-leading n). It is computed on the host by ``hexnav.observe`` from the final
-state, on the map behind ``map_id`` (``_BatchEnv.map_of``: explicit maps as
-given, generated maps regenerated from generator and seed, a few cached),
-with the environment's observation settings: the same formulas the backends
-use, at the cost of a map generation for every map not in the cache. Off by
-default, since a learner can bootstrap from the final state alone.
+leading n). It is rebuilt by the backend's ``observe_states`` on its own
+device from the map store (a finished episode's map is still resident: the
+pool replaces a map only once no running episode is on it, and only at a
+refresh, after the step), with the bits the step's own observation of that
+state would have. Off by default, since a learner can bootstrap from the
+final state alone.
 
 On the CUDA backend the arrays are PyTorch CUDA tensors (DLPack, no copy;
 PyTorch is imported only then), actions may be a float32 CUDA tensor, a
@@ -37,7 +37,6 @@ read-only NumPy views.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Any
 
 import gymnasium
@@ -45,7 +44,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from ._hexnav import Error, _BatchEnv, observe
+from ._hexnav import Error, _BatchEnv
 
 try:  # Gymnasium >= 1.1
     from gymnasium.vector import AutoresetMode
@@ -59,10 +58,15 @@ except ImportError:  # pragma: no cover - older Gymnasium
 # unbounded, masks are 0/1 uint8.
 _RANGES = {"global": (-1.0, 1.0), "local": (-1.0, 1.0)}
 
-# Settings of the observation builders, forwarded to hexnav.observe for final_obs.
-_OBS_SETTINGS = ("s", "R", "M", "K_cell", "n_max", "G", "P", "rho", "static_resolution", "epsilon")
 
-_MAP_CACHE_SIZE = 64
+
+
+def _torch_dtype(torch: Any, dtype: np.dtype) -> Any:
+    return {np.dtype(np.float32): torch.float32, np.dtype(np.uint8): torch.uint8}[np.dtype(dtype)]
+
+
+def _contiguous(a: Any) -> Any:
+    return np.ascontiguousarray(a) if isinstance(a, np.ndarray) else a.contiguous()
 
 
 def _numpy_dtype(array: Any) -> np.dtype:
@@ -127,7 +131,6 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.device = self.config["device"]
         self._seed = self.config["seed"]
         self._want_final_obs = bool(final_obs)
-        self._maps: OrderedDict[int, Any] = OrderedDict()
 
         b = self._env.buffers()
         self._torch = None
@@ -191,7 +194,6 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         # Arrays already handed out keep the backend alive until they go.
         self._env = None
-        self._maps.clear()
 
     # ------------------------------------------------------------ hexnav extras
 
@@ -235,43 +237,24 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             done = self._torch.nonzero(terminated | truncated).squeeze(1)
         return {"position": position[done], "goal": goal[done], "map_id": map_id[done], "env_index": done}
 
-    def _map(self, map_id: int) -> Any:
-        m = self._maps.get(map_id)
-        if m is None:
-            m = self._live().map_of(map_id)
-            self._maps[map_id] = m
-            if len(self._maps) > _MAP_CACHE_SIZE:
-                self._maps.popitem(last=False)
-        else:
-            self._maps.move_to_end(map_id)
-        return m
-
     def _final_observation(self, final_state: dict[str, Any]) -> dict[str, Any]:
-        def host(a: Any) -> np.ndarray:
-            return a if isinstance(a, np.ndarray) else a.cpu().numpy()
-
-        position, goal, map_id = (host(final_state[k]) for k in ("position", "goal", "map_id"))
+        """Observations of the finished episodes' final states, rebuilt by the
+        backend's observe_states (on its device, from its map store): the same
+        bits as the observation the step would have produced. An agent
+        exactly at its goal has no ego frame: its row stays zero."""
+        position, goal, map_id = (final_state[k] for k in ("position", "goal", "map_id"))
         n = len(map_id)
-        out = {k: np.zeros((n,) + s.shape, s.dtype) for k, s in self.single_observation_space.items()}
-        kind = self.config["obs"]
-        if n and kind != "none":
-            settings = {k: self.config[k] for k in _OBS_SETTINGS}
-            for mid in np.unique(map_id):
-                rows = np.flatnonzero(map_id == mid)
-                m = self._map(int(mid))
-                try:
-                    o = observe(m, position[rows], goal[rows], obs=kind, **settings)
-                    for k in out:
-                        out[k][rows] = o[k]
-                except Error:
-                    # an agent exactly at its goal has no ego frame: its row stays zero
-                    for r in rows:
-                        try:
-                            o = observe(m, position[r], goal[r], obs=kind, **settings)
-                        except Error:
-                            continue
-                        for k in out:
-                            out[k][r] = o[k]
-        if self._torch is not None:
-            return {k: self._torch.from_numpy(v).to(self._torch_device) for k, v in out.items()}
+        lib = np if self._torch is None else self._torch
+        out = {k: lib.zeros((n,) + s.shape, dtype=(s.dtype if self._torch is None else _torch_dtype(self._torch, s.dtype)),
+                            **({} if self._torch is None else {"device": self._torch_device}))
+               for k, s in self.single_observation_space.items()}
+        if n == 0 or self.config["obs"] == "none":
+            return out
+        ok = (position != goal).any(1)
+        rows = ok.nonzero()[0] if self._torch is None else ok.nonzero().squeeze(1)
+        if len(rows):
+            o = self._live().observe_states(_contiguous(map_id[rows]), _contiguous(position[rows]),
+                                            _contiguous(goal[rows]))
+            for k in out:
+                out[k][rows] = o[k]
         return out

@@ -246,6 +246,7 @@ BUFFERS = {
     "state/step_count": ((), np.int32),
     "state/episode": ((), np.uint32),
     "state/difficulty": ((), np.float32),
+    "outcome": ((), np.uint8),
     "reward": ((), np.float32),
     "terminated": ((), np.uint8),
     "truncated": ((), np.uint8),
@@ -415,9 +416,10 @@ def test_map_of_regenerates_the_maps_behind_map_ids():
                                       hexnav.generate_map(generator, seed, "simple").obstacle_triangles)
     with pytest.raises(hexnav.Error, match="outside"):
         e.map_of(4)
+    # unbounded ids: stream index n of seed S, rank r -> map seed (S * 256 + r) * 2^32 + n
     u = hexnav._BatchEnv(num_envs=2, device="cpu", generators=["forest", "ruins"], regime="unbounded",
-                         pool_size=4, seed_base=5, budget="simple")
-    assert u.map_of(3).meta == {"generator": "ruins", "seed": 8, "budget": "simple"}
+                         pool_size=4, seed=2, rank=1, budget="simple")
+    assert u.map_of(3).meta == {"generator": "ruins", "seed": ((2 * 256 + 1) << 32) + 3, "budget": "simple"}
 
 
 def test_explicit_maps_are_the_pool(forest):

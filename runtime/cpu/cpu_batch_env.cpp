@@ -91,6 +91,11 @@ class CpuBatchEnv final : public BatchEnv {
   void step(const float* actions) override {
     const int32_t B = m_config.num_envs;
     check_actions(actions, B);
+    if (m_refresh_due) {
+      // at the start of the next step, so the last step's final states keep their maps until then
+      attach_slots(m_pool.refresh(slots_in_use(m_s.map_slot, B, m_pool.size())));
+      m_refresh_due = false;
+    }
     const StepParams sp = step_params_of(m_config, m_seed);
     const auto blocked = [this](int32_t slot, Vec2 p, Vec2 q) { return m_colliders[size_t(slot)]->blocked(p, q); };
     const Vec2* a = reinterpret_cast<const Vec2*>(actions);
@@ -106,9 +111,7 @@ class CpuBatchEnv final : public BatchEnv {
     m_curriculum = finish_step_bookkeeping(m_curriculum, tally, fresh, B, m_totals);
     reset_finished(/*first=*/false);
     ++m_step_calls;
-    if (m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0) {
-      attach_slots(m_pool.refresh(slots_in_use(m_s.map_slot, B, m_pool.size())));
-    }
+    m_refresh_due = m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0;
     if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
@@ -172,6 +175,7 @@ class CpuBatchEnv final : public BatchEnv {
     std::fill(std::begin(m_totals), std::end(m_totals), int64_t(0));
     m_reset_seconds = 0;
     m_step_calls = 0;
+    m_refresh_due = false;
     std::fill(m_done.begin(), m_done.end(), uint8_t(1));
     const int32_t B = m_config.num_envs;
     std::fill(m_s.outcome, m_s.outcome + B, uint8_t(Outcome::running));
@@ -289,6 +293,7 @@ class CpuBatchEnv final : public BatchEnv {
   int64_t m_totals[kStepTotals] = {};
   double m_reset_seconds = 0;
   int64_t m_step_calls = 0;
+  bool m_refresh_due = false;  // the pool refreshes at the start of the next step
 
   // per pool slot
   std::vector<std::unique_ptr<EmbreeCollider>> m_colliders;
