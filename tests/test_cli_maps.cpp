@@ -83,7 +83,8 @@ TEST_CASE("hexnav maps generate writes the map that generate_map makes, and vali
   const std::string summary = std::to_string(expected.geometry.obstacles.size()) + " polygons";
   CHECK_THAT(val.out, Contains(path + ": valid: ") && Contains(summary) &&
                           Contains(std::to_string(expected.geometry.obstacle_triangles.size()) + " obstacle triangles") &&
-                          Contains(std::to_string(expected.geometry.free_triangles.size()) + " free triangles"));
+                          Contains(std::to_string(expected.geometry.free_triangles.size()) + " free triangles") &&
+                          Contains("free-space component"));
   CHECK(std::count(val.out.begin(), val.out.end(), '\n') == 1);
   CHECK(val.err.empty());
 }

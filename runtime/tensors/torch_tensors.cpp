@@ -41,4 +41,53 @@ void step_with(BatchEnv& env, const torch::Tensor& actions) {
   env.step(actions.data_ptr<float>());
 }
 
+std::map<std::string, torch::Tensor> observe_states_with(BatchEnv& env, const torch::Tensor& map_ids,
+                                                         const torch::Tensor& positions, const torch::Tensor& goals,
+                                                         const std::map<std::string, torch::Tensor>* out) {
+  const bool on_cuda = env.native_stream() != nullptr;
+  TORCH_CHECK(map_ids.dim() == 1, "hexnav: map_ids must have shape [N], got ", map_ids.sizes());
+  const int64_t n = map_ids.size(0);
+  TORCH_CHECK(map_ids.scalar_type() == torch::kInt32, "hexnav: map_ids must be int32, got ", map_ids.scalar_type());
+  for (const auto& [name, t] : {std::pair<const char*, const torch::Tensor&>{"positions", positions},
+                                std::pair<const char*, const torch::Tensor&>{"goals", goals}}) {
+    TORCH_CHECK(t.dim() == 2 && t.size(0) == n && t.size(1) == 2, "hexnav: ", name, " must have shape [", n,
+                ", 2] (as map_ids), got ", t.sizes());
+    TORCH_CHECK(t.scalar_type() == torch::kFloat32, "hexnav: ", name, " must be float32, got ", t.scalar_type());
+    TORCH_CHECK(t.is_contiguous(), "hexnav: ", name, " must be contiguous");
+    TORCH_CHECK(t.is_cuda() == on_cuda, "hexnav: ", name, " must be on the env's device (", on_cuda ? "cuda" : "cpu",
+                "), got ", t.device());
+  }
+  TORCH_CHECK(map_ids.is_contiguous(), "hexnav: map_ids must be contiguous");
+  TORCH_CHECK(map_ids.is_cuda() == on_cuda, "hexnav: map_ids must be on the env's device (",
+              on_cuda ? "cuda" : "cpu", "), got ", map_ids.device());
+  std::vector<BufferView> views;
+  if (out) {
+    views = observation_layout(env.config(), n);
+    for (BufferView& v : views) {
+      const std::string key = v.name.substr(4);  // without "obs/"
+      auto it = out->find(key);
+      TORCH_CHECK(it != out->end(), "hexnav: observe_states: no output tensor \"", key, "\"");
+      const torch::Tensor& t = it->second;
+      TORCH_CHECK(t.is_contiguous(), "hexnav: output ", key, " must be contiguous");
+      std::vector<int64_t> shape(t.sizes().begin(), t.sizes().end());
+      v.shape = shape;
+      v.dtype = t.scalar_type() == torch::kFloat32 ? DType::float32
+                : t.scalar_type() == torch::kUInt8 ? DType::uint8
+                : t.scalar_type() == torch::kInt32 ? DType::int32
+                                                   : DType::uint32;
+      TORCH_CHECK(t.scalar_type() == torch::kFloat32 || t.scalar_type() == torch::kUInt8,
+                  "hexnav: output ", key, " has dtype ", t.scalar_type());
+      v.device = t.is_cuda() ? DeviceKind::cuda : DeviceKind::cpu;
+      v.device_index = t.is_cuda() ? int32_t(t.get_device()) : 0;
+      v.data = t.data_ptr();
+    }
+  } else {
+    views = env.state_observation_buffers(n);
+  }
+  env.observe_states(map_ids.data_ptr<int32_t>(), positions.data_ptr<float>(), goals.data_ptr<float>(), n, views);
+  std::map<std::string, torch::Tensor> result;
+  for (const BufferView& v : views) result[v.name.substr(4)] = out ? out->at(v.name.substr(4)) : as_tensor(v);
+  return result;
+}
+
 }  // namespace hexnav

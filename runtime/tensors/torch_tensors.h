@@ -23,4 +23,13 @@ std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
 // TORCH_CHECK-style errors print the actual shape, dtype and device.
 void step_with(BatchEnv& env, const torch::Tensor& actions);
 
+// Observations of N stored states (BatchEnv::observe_states): map_ids int32
+// [N], positions and goals float32 [N, 2], on the env's device. Written into
+// `out` when given (tensors laid out as observation_layout(config, N), by
+// name without the "obs/" prefix: "E", "tri_mask", ...), else into
+// library-owned buffers (overwritten by the next call), returned by name.
+std::map<std::string, torch::Tensor> observe_states_with(BatchEnv& env, const torch::Tensor& map_ids,
+                                                         const torch::Tensor& positions, const torch::Tensor& goals,
+                                                         const std::map<std::string, torch::Tensor>* out = nullptr);
+
 }  // namespace hexnav

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "maps/components.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
 #include "maps/stats.h"
@@ -93,10 +94,18 @@ std::size_t hole_count(const Map& map) {
 std::string summary(const Map& map) {
   const ProcessedGeometry& g = map.geometry;
   const std::size_t holes = hole_count(map);
+  const FreeComponents components = label_free_components(g.free_triangles);
+  std::string areas;
+  for (double a : components.area) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%s%.4g", areas.empty() ? "" : ", ", a);
+    areas += text;
+  }
   return std::to_string(g.obstacles.size()) + " polygons" +
          (holes ? " (" + std::to_string(holes) + " holes)" : std::string()) + ", " +
          std::to_string(g.obstacle_triangles.size()) + " obstacle triangles, " +
-         std::to_string(g.free_triangles.size()) + " free triangles";
+         std::to_string(g.free_triangles.size()) + " free triangles, " + std::to_string(components.count()) +
+         " free-space component" + (components.count() == 1 ? "" : "s") + " (area " + areas + ")";
 }
 
 // ------------------------------------------------------------ generate

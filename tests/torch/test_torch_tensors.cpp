@@ -58,3 +58,29 @@ TEST_CASE("tensors alias the library's buffers and keep pointing at them over 10
     CHECK_THROWS(step_with(*env, torch::zeros({c.num_envs, 2}, torch::kFloat64)));
   }
 }
+
+TEST_CASE("observe_states_with rebuilds the env's observation from tensors, into given or library tensors",
+          "[torch][seams]") {
+  EnvConfig c;
+  c.num_envs = 32;
+  c.regime = Regime::bounded;
+  c.bounded_seeds = 3;
+  c.obs = ObsKind::hex;
+  c.hex.M = 8;
+  c.hex.K_cell = 16;
+  auto env = make_batch_env(c);
+  auto t = as_tensors(*env);
+  const auto own = observe_states_with(*env, t["state/map_id"], t["state/position"], t["state/goal"]);
+  CHECK(torch::equal(own.at("E"), t["obs/E"]));
+  CHECK(torch::equal(own.at("tri_mask"), t["obs/tri_mask"]));
+  CHECK(torch::equal(own.at("nav"), t["obs/nav"]));
+  std::map<std::string, torch::Tensor> out;
+  for (const auto& [k, v] : own) out[k] = torch::zeros_like(v);
+  observe_states_with(*env, t["state/map_id"], t["state/position"], t["state/goal"], &out);
+  CHECK(torch::equal(out.at("E"), t["obs/E"]));
+  CHECK(torch::equal(out.at("centers"), t["obs/centers"]));
+  CHECK_THROWS_WITH(observe_states_with(*env, t["state/map_id"], t["state/position"].narrow(0, 0, 5), t["state/goal"]),
+                    Catch::Contains("positions must have shape [32, 2]"));
+  CHECK_THROWS_WITH(observe_states_with(*env, t["state/map_id"].to(torch::kInt64), t["state/position"], t["state/goal"]),
+                    Catch::Contains("int32"));
+}
