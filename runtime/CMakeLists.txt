@@ -56,4 +56,10 @@ endif()
 if(HEXNAV_TORCH)
   add_library(hexnav_torch STATIC tensors/torch_tensors.cpp)
   target_link_libraries(hexnav_torch PUBLIC hexnav_env torch PRIVATE hexnav_flags)
+
+  # learn: the SAC learner and its encoders (DESIGN section 5).
+  file(GLOB hexnav_learn_sources CONFIGURE_DEPENDS learn/*.cpp)
+  add_library(hexnav_learn STATIC ${hexnav_learn_sources})
+  target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(hexnav_learn PUBLIC torch PRIVATE hexnav_flags)
 endif()

@@ -33,6 +33,12 @@ if(HEXNAV_TORCH)
   add_executable(hexnav_torch_tests torch/test_torch_tensors.cpp)
   target_link_libraries(hexnav_torch_tests PRIVATE hexnav_flags hexnav_torch hexnav_runtime Catch2::Catch2)
   catch_discover_tests(hexnav_torch_tests)
+
+  # The learner's tests (networks, SAC), their own executable.
+  file(GLOB hexnav_learn_test_sources CONFIGURE_DEPENDS learn/test_*.cpp)
+  add_executable(hexnav_learn_tests main.cpp ${hexnav_learn_test_sources})
+  target_link_libraries(hexnav_learn_tests PRIVATE hexnav_flags hexnav_learn Catch2::Catch2)
+  catch_discover_tests(hexnav_learn_tests)
 endif()
 
 # GPU tests: built wherever CUDA compiles, skipped cleanly where no device answers.

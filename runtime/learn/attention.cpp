@@ -1,0 +1,103 @@
+#include "learn/attention.h"
+
+#include <cmath>
+#include <limits>
+
+#include <torch/nn/init.h>
+
+#include "learn/mlp.h"
+
+namespace hexnav::learn {
+
+namespace {
+
+// The most negative finite value of a floating dtype: a masked score that
+// softmax turns into exactly 0 beside any real score, and that keeps an
+// all-masked row finite (it becomes uniform, then zeroed).
+double lowest_finite(c10::ScalarType type) {
+  switch (type) {
+    case torch::kFloat64: return std::numeric_limits<double>::lowest();
+    case torch::kFloat16: return -65504.0;
+    case torch::kBFloat16: return -3.38e38;
+    default: return std::numeric_limits<float>::lowest();
+  }
+}
+
+}  // namespace
+
+torch::Tensor masked_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                               const torch::Tensor& key_valid) {
+  TORCH_CHECK(q.dim() == 4 && k.dim() == 4 && v.dim() == 4, "masked_attention: q ", q.sizes(), ", k ", k.sizes(),
+              ", v ", v.sizes(), " must be [B, H, L|S, d_head]");
+  TORCH_CHECK(key_valid.dim() == 2 && key_valid.size(0) == k.size(0) && key_valid.size(1) == k.size(2),
+              "masked_attention: key_valid ", key_valid.sizes(), " must be [B, S] for k ", k.sizes());
+  TORCH_CHECK(key_valid.scalar_type() == torch::kBool, "masked_attention: key_valid must be bool (true = attend), got ",
+              key_valid.scalar_type());
+  const double scale = 1.0 / std::sqrt(double(q.size(3)));
+  torch::Tensor valid = key_valid.unsqueeze(1).unsqueeze(2);                   // [B, 1, 1, S]
+  torch::Tensor scores = torch::matmul(q, k.transpose(-2, -1)) * scale;        // [B, H, L, S]
+  scores = scores.masked_fill(valid.logical_not(), lowest_finite(scores.scalar_type()));
+  // A row with no valid key is uniform here; the product with the mask
+  // zeroes it (and its gradient) without a NaN. Rows with a valid key are
+  // unchanged: their masked weights are already exactly 0.
+  torch::Tensor weights = torch::softmax(scores, -1) * valid.to(scores.scalar_type());  // [B, H, L, S]
+  return torch::matmul(weights, v);                                            // [B, H, L, d_head]
+}
+
+MultiHeadAttentionImpl::MultiHeadAttentionImpl(int64_t width, int64_t heads) : m_heads(heads) {
+  TORCH_CHECK(heads >= 1 && width % heads == 0, "MultiHeadAttention: heads = ", heads, " must divide width = ", width);
+  m_q = register_module("q", torch::nn::Linear(width, width));
+  m_k = register_module("k", torch::nn::Linear(width, width));
+  m_v = register_module("v", torch::nn::Linear(width, width));
+  m_out = register_module("out", torch::nn::Linear(width, width));
+}
+
+torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torch::Tensor& y,
+                                              const torch::Tensor& key_valid) {
+  const int64_t B = x.size(0), L = x.size(1), S = y.size(1), D = x.size(2), d_head = D / m_heads;
+  auto split = [&](const torch::Tensor& t, int64_t n) {  // [B, n, D] -> [B, H, n, d_head]
+    return t.view({B, n, m_heads, d_head}).transpose(1, 2);
+  };
+  torch::Tensor q = split(m_q(x), L), k = split(m_k(y), S), v = split(m_v(y), S);
+  torch::Tensor o = masked_attention(q, k, v, key_valid);       // [B, H, L, d_head]
+  return m_out(o.transpose(1, 2).reshape({B, L, D}));          // [B, L, D]
+}
+
+AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation act) : m_act(act) {
+  m_attention = register_module("attention", MultiHeadAttention(width, heads));
+  m_norm_attention = register_module("norm_attention", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
+  m_feed_forward = register_module("feed_forward", torch::nn::Linear(width, width));
+  m_norm_output = register_module("norm_output", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
+}
+
+torch::Tensor AttentionBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& y,
+                                          const torch::Tensor& key_valid) {
+  torch::Tensor h = m_norm_attention(x + m_attention(x, y, key_valid));  // [B, L, D]
+  return m_norm_output(h + activate(m_feed_forward(h), m_act));        // [B, L, D]
+}
+
+torch::Tensor make_learned_tokens(int64_t count, int64_t width) {
+  torch::Tensor t = torch::empty({count, width});
+  torch::nn::init::xavier_uniform_(t);
+  return t;
+}
+
+PoolingAttentionImpl::PoolingAttentionImpl(int64_t width, int64_t heads, int64_t seeds, Activation act) {
+  m_seeds = register_parameter("seeds", make_learned_tokens(seeds, width));
+  m_block = register_module("block", AttentionBlock(width, heads, act));
+}
+
+torch::Tensor PoolingAttentionImpl::forward(const torch::Tensor& z, const torch::Tensor& valid) {
+  torch::Tensor s = m_seeds.unsqueeze(0).expand({z.size(0), m_seeds.size(0), m_seeds.size(1)});  // [B, k, D]
+  return m_block(s, z, valid);                                                                   // [B, k, D]
+}
+
+std::pair<torch::Tensor, torch::Tensor> prepend_token(const torch::Tensor& token, const torch::Tensor& tokens,
+                                                      const torch::Tensor& valid) {
+  const int64_t B = tokens.size(0);
+  torch::Tensor first = token.view({1, 1, -1}).expand({B, 1, tokens.size(2)});            // [B, 1, D]
+  torch::Tensor first_valid = torch::ones({B, 1}, valid.options());                       // [B, 1]
+  return {torch::cat({first, tokens}, 1), torch::cat({first_valid, valid}, 1)};
+}
+
+}  // namespace hexnav::learn

@@ -1,0 +1,81 @@
+#pragma once
+// Masked multi-head attention written by hand (DESIGN section 5,
+// LEARNER-NOTES "Attention"): the maths in one function, the parameters in
+// modules. No host reads, no data-dependent shapes: capturable in a CUDA
+// graph, and the same results in LibTorch 1.13 and 2.11.
+#include <torch/nn/module.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/modules/normalization.h>
+#include <torch/nn/pimpl.h>
+
+#include "learn/model_config.h"
+
+namespace hexnav::learn {
+
+// Scaled dot-product attention of every query over the keys that are valid.
+//   q         [B, H, L, d_head]  queries
+//   k, v      [B, H, S, d_head]  keys and values
+//   key_valid [B, S] bool        true = the key may be attended to
+// returns     [B, H, L, d_head]  softmax(q k^T / sqrt(d_head)) v over valid keys
+// A query whose keys are all invalid attends to nothing: its output is 0 and
+// its gradients are finite (never NaN). Invalid keys get exactly zero weight,
+// so their k and v, whatever their values, cannot change the output.
+torch::Tensor masked_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                               const torch::Tensor& key_valid);
+
+// Multi-head attention: linear q/k/v/out projections around masked_attention.
+class MultiHeadAttentionImpl : public torch::nn::Module {
+ public:
+  MultiHeadAttentionImpl(int64_t width, int64_t heads);
+  // x [B, L, D] queries, y [B, S, D] keys and values, key_valid [B, S] bool
+  // (true = attend) -> [B, L, D].
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+
+ private:
+  int64_t m_heads;
+  torch::nn::Linear m_q{nullptr}, m_k{nullptr}, m_v{nullptr}, m_out{nullptr};
+};
+TORCH_MODULE(MultiHeadAttention);
+
+// The multihead attention block MAB(X, Y) = LN(H + rFF(H)),
+// H = LN(X + MHA(X, Y, Y)), rFF(x) = act(Linear(x)) at the token width.
+// Self-attention is MAB(X, X); cross-attention from q over tokens T is MAB(q, T).
+class AttentionBlockImpl : public torch::nn::Module {
+ public:
+  AttentionBlockImpl(int64_t width, int64_t heads, Activation act);
+  // x [B, L, D], y [B, S, D], key_valid [B, S] bool (true = attend) -> [B, L, D].
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+
+ private:
+  Activation m_act;
+  MultiHeadAttention m_attention{nullptr};
+  torch::nn::LayerNorm m_norm_attention{nullptr};
+  torch::nn::Linear m_feed_forward{nullptr};
+  torch::nn::LayerNorm m_norm_output{nullptr};
+};
+TORCH_MODULE(AttentionBlock);
+
+// Pooling by multihead attention, PMA_k(Z) = MAB(S, Z): k learned seeds S
+// are the queries over the set Z.
+class PoolingAttentionImpl : public torch::nn::Module {
+ public:
+  PoolingAttentionImpl(int64_t width, int64_t heads, int64_t seeds, Activation act);
+  // z [B, S, D] set, valid [B, S] bool (true = element present) -> [B, k, D].
+  // An empty set gives LN(LN(S) + rFF(LN(S))): the seeds alone, finite.
+  torch::Tensor forward(const torch::Tensor& z, const torch::Tensor& valid);
+
+ private:
+  torch::Tensor m_seeds;  // [k, D]
+  AttentionBlock m_block{nullptr};
+};
+TORCH_MODULE(PoolingAttention);
+
+// A learned token [D] prepended to a set, with its validity (always true).
+// tokens [B, S, D], valid [B, S] bool -> ([B, S+1, D], [B, S+1] bool).
+std::pair<torch::Tensor, torch::Tensor> prepend_token(const torch::Tensor& token, const torch::Tensor& tokens,
+                                                      const torch::Tensor& valid);
+
+// A learned token parameter [D], initialised like the PMA seeds.
+torch::Tensor make_learned_tokens(int64_t count, int64_t width);  // [count, width]
+
+}  // namespace hexnav::learn

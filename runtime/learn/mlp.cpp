@@ -1,0 +1,41 @@
+#include "learn/mlp.h"
+
+#include <torch/nn/functional/activation.h>
+
+namespace hexnav::learn {
+
+torch::Tensor activate(const torch::Tensor& x, Activation act) {
+  return act == Activation::silu ? torch::silu(x) : torch::relu(x);
+}
+
+ResidualLayerImpl::ResidualLayerImpl(int64_t width, Activation act) : m_act(act) {
+  m_norm = register_module("norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
+  m_linear = register_module("linear", torch::nn::Linear(width, width));
+}
+
+torch::Tensor ResidualLayerImpl::forward(const torch::Tensor& x) {
+  return x + m_linear(activate(m_norm(x), m_act));
+}
+
+MlpImpl::MlpImpl(int64_t in, int64_t width, int64_t layers, Activation act) : m_width(width) {
+  TORCH_CHECK(layers >= 1, "Mlp: layers = ", layers, " must be at least 1");
+  m_input = register_module("input", torch::nn::Linear(in, width));
+  m_residual = register_module("residual", torch::nn::ModuleList());
+  for (int64_t i = 1; i < layers; ++i) m_residual->push_back(ResidualLayer(width, act));
+  m_final_norm = register_module("final_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
+}
+
+torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
+  torch::Tensor y = m_input(x);
+  for (const auto& layer : *m_residual) y = layer->as<ResidualLayer>()->forward(y);
+  return m_final_norm(y);
+}
+
+ProjectedMlpImpl::ProjectedMlpImpl(int64_t in, int64_t width, int64_t layers, int64_t out, Activation act) {
+  m_mlp = register_module("mlp", Mlp(in, width, layers, act));
+  m_projection = register_module("projection", torch::nn::Linear(width, out));
+}
+
+torch::Tensor ProjectedMlpImpl::forward(const torch::Tensor& x) { return m_projection(m_mlp(x)); }
+
+}  // namespace hexnav::learn

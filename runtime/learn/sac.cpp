@@ -1,0 +1,280 @@
+#include "learn/sac.h"
+
+#include <cmath>
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <torch/torch.h>
+
+namespace hexnav::learn {
+
+// ---------------------------------------------------------------- maths
+
+torch::Tensor squash_log_std(const torch::Tensor& raw) {
+  return kLogStdMin + 0.5 * (kLogStdMax - kLogStdMin) * (torch::tanh(raw) + 1.0);
+}
+
+PolicySample squashed_gaussian_sample(const torch::Tensor& mean, const torch::Tensor& log_std,
+                                      const torch::Tensor& noise) {
+  const double half_log_two_pi = 0.5 * std::log(2.0 * M_PI);
+  torch::Tensor u = mean + log_std.exp() * noise;  // [N, A], reparameterised
+  torch::Tensor action = torch::tanh(u);           // [N, A]
+  // Normal(mean, std).log_prob(u) with (u - mean) / std = noise: the same
+  // value and gradients as CleanRL's normal.log_prob(x_t).
+  torch::Tensor gaussian = -0.5 * noise * noise - log_std - half_log_two_pi;  // [N, A]
+  torch::Tensor log_prob = (gaussian - torch::log(1.0 - action * action + 1e-6)).sum(-1);  // [N]
+  return {action, log_prob, torch::tanh(mean)};
+}
+
+torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, double discount,
+                            const torch::Tensor& next_q1, const torch::Tensor& next_q2, const torch::Tensor& alpha,
+                            const torch::Tensor& next_log_pi) {
+  torch::Tensor min_qf_next_target = torch::min(next_q1, next_q2) - alpha * next_log_pi;       // [N]
+  return reward + (1.0 - terminated.to(reward.scalar_type())) * discount * min_qf_next_target;  // [N]
+}
+
+torch::Tensor critic_loss(const torch::Tensor& q1, const torch::Tensor& q2, const torch::Tensor& target) {
+  return torch::mse_loss(q1, target) + torch::mse_loss(q2, target);
+}
+
+torch::Tensor actor_loss(const torch::Tensor& log_pi, const torch::Tensor& q1_pi, const torch::Tensor& q2_pi,
+                         const torch::Tensor& alpha) {
+  return (alpha * log_pi - torch::min(q1_pi, q2_pi)).mean();
+}
+
+torch::Tensor temperature_loss(const torch::Tensor& log_alpha, const torch::Tensor& log_pi, double target_entropy) {
+  return -(log_alpha.exp() * (log_pi.detach() + target_entropy)).mean();
+}
+
+void polyak_update(const std::vector<torch::Tensor>& target, const std::vector<torch::Tensor>& online, double tau) {
+  TORCH_CHECK(target.size() == online.size(), "polyak_update: ", target.size(), " target tensors for ", online.size(),
+              " online tensors");
+  torch::NoGradGuard no_grad;
+  // _foreach_mul_ + _foreach_add_ exist in LibTorch 1.13 and 2.11
+  // (_foreach_lerp_ only in 2.11).
+  at::_foreach_mul_(target, 1.0 - tau);
+  at::_foreach_add_(target, online, tau);
+}
+
+// ---------------------------------------------------------------- modules
+
+PolicyHeadImpl::PolicyHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
+  m_mlp = register_module("mlp", Mlp(h_width, c.policy_width, c.policy_layers, act));
+  m_mean = register_module("mean", torch::nn::Linear(c.policy_width, c.action_dim));
+  m_log_std = register_module("log_std", torch::nn::Linear(c.policy_width, c.action_dim));
+}
+
+std::pair<torch::Tensor, torch::Tensor> PolicyHeadImpl::forward(const torch::Tensor& h) {
+  torch::Tensor x = m_mlp(h);                    // [N, policy_width]
+  return {m_mean(x), squash_log_std(m_log_std(x))};  // [N, A], [N, A]
+}
+
+QHeadImpl::QHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
+  m_action_encoder =
+      register_module("action_encoder", Mlp(c.action_dim, c.critic_action_width, c.critic_action_layers, act));
+  m_mixing =
+      register_module("mixing", Mlp(h_width + c.critic_action_width, c.critic_mix_width, c.critic_mix_layers, act));
+  m_q = register_module("q", torch::nn::Linear(c.critic_mix_width, 1));
+}
+
+torch::Tensor QHeadImpl::forward(const torch::Tensor& h, const torch::Tensor& action) {
+  torch::Tensor x = torch::cat({h, m_action_encoder(action)}, -1);  // [N, h_width + action width]
+  return m_q(m_mixing(x)).squeeze(-1);                               // [N]
+}
+
+Activation critic_activation(EncoderKind kind) {
+  return kind == EncoderKind::transformer ? Activation::relu : Activation::silu;
+}
+
+ActorImpl::ActorImpl(EncoderKind kind, const ModelConfig& c) {
+  encoder = register_module("encoder", make_encoder(kind, c, Activation::silu));
+  head = register_module("head", PolicyHead(c, encoder->output_width(), Activation::silu));
+}
+
+std::pair<torch::Tensor, torch::Tensor> ActorImpl::forward(const ObsBatch& obs) { return head(encoder->forward(obs)); }
+
+PolicySample ActorImpl::sample(const ObsBatch& obs, const torch::Tensor& noise) {
+  auto [mean, log_std] = forward(obs);
+  return squashed_gaussian_sample(mean, log_std, noise);
+}
+
+CriticImpl::CriticImpl(EncoderKind kind, const ModelConfig& c) {
+  const Activation act = critic_activation(kind);
+  encoder = register_module("encoder", make_encoder(kind, c, act));
+  q1 = register_module("q1", QHead(c, encoder->output_width(), act));
+  q2 = register_module("q2", QHead(c, encoder->output_width(), act));
+}
+
+std::pair<torch::Tensor, torch::Tensor> CriticImpl::forward(const ObsBatch& obs, const torch::Tensor& action) {
+  return heads(encoder->forward(obs), action);
+}
+
+std::pair<torch::Tensor, torch::Tensor> CriticImpl::heads(const torch::Tensor& h, const torch::Tensor& action) {
+  return {q1(h, action), q2(h, action)};
+}
+
+// ---------------------------------------------------------------- agent
+
+namespace {
+
+at::Generator make_sampling_generator(torch::Device device, uint64_t seed) {
+  if (device.is_cpu()) return at::make_generator<at::CPUGeneratorImpl>(seed);
+  // A CUDA graph replays random ops of the registered default generator.
+  at::Generator gen = at::globalContext().defaultGenerator(device);
+  std::lock_guard<std::mutex> lock(gen.mutex());
+  gen.set_current_seed(seed);
+  return gen;
+}
+
+void write_module(torch::serialize::OutputArchive& archive, const std::string& key, const torch::nn::Module& m) {
+  torch::serialize::OutputArchive sub;
+  m.save(sub);
+  archive.write(key, sub);
+}
+
+void read_module(torch::serialize::InputArchive& archive, const std::string& key, torch::nn::Module& m) {
+  torch::serialize::InputArchive sub;
+  TORCH_CHECK(archive.try_read(key, sub), "SacAgent::load: the archive has no '", key, "'");
+  m.load(sub);
+}
+
+void write_optimizer(torch::serialize::OutputArchive& archive, const std::string& key,
+                     const torch::optim::Optimizer& opt) {
+  torch::serialize::OutputArchive sub;
+  opt.save(sub);
+  archive.write(key, sub);
+}
+
+void read_optimizer(torch::serialize::InputArchive& archive, const std::string& key, torch::optim::Optimizer& opt) {
+  torch::serialize::InputArchive sub;
+  TORCH_CHECK(archive.try_read(key, sub), "SacAgent::load: the archive has no '", key, "'");
+  opt.load(sub);
+}
+
+}  // namespace
+
+SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& sac, torch::Device device)
+    : m_kind(kind), m_model(model), m_sac(sac), m_device(device) {
+  validate(model);
+  m_actor = Actor(kind, model);
+  m_critic = Critic(kind, model);
+  m_target_critic = Critic(kind, model);
+  m_actor->to(device);
+  m_critic->to(device);
+  m_target_critic->to(device);
+  {
+    torch::NoGradGuard no_grad;
+    auto target = m_target_critic->parameters(), online = m_critic->parameters();
+    for (size_t i = 0; i < target.size(); ++i) target[i].copy_(online[i]);
+  }
+  for (auto& p : m_target_critic->parameters()) p.set_requires_grad(false);
+  m_log_alpha = torch::full({}, std::log(sac.initial_alpha), torch::TensorOptions().device(device)).requires_grad_(true);
+  m_generator = make_sampling_generator(device, sac.seed);
+  m_actor_optimizer = std::make_unique<torch::optim::Adam>(m_actor->parameters(),
+                                                           torch::optim::AdamOptions(sac.actor_lr));
+  m_critic_optimizer = std::make_unique<torch::optim::Adam>(m_critic->parameters(),
+                                                            torch::optim::AdamOptions(sac.critic_lr));
+  m_alpha_optimizer = std::make_unique<torch::optim::Adam>(std::vector<torch::Tensor>{m_log_alpha},
+                                                           torch::optim::AdamOptions(sac.alpha_lr));
+}
+
+torch::Tensor SacAgent::standard_normal(int64_t rows) {
+  return torch::randn({rows, m_model.action_dim}, m_generator, torch::TensorOptions().device(m_device));
+}
+
+UpdateStats SacAgent::update(const Batch& batch) {
+  const int64_t N = batch.action.size(0);
+  TORCH_CHECK(batch.action.dim() == 2 && batch.action.size(1) == m_model.action_dim, "Batch.action has shape ",
+              batch.action.sizes(), ", expected [N, ", m_model.action_dim, "]");
+  TORCH_CHECK(batch.reward.sizes() == c10::IntArrayRef({N}), "Batch.reward has shape ", batch.reward.sizes(),
+              ", expected [", N, "]");
+  TORCH_CHECK(batch.terminated.sizes() == c10::IntArrayRef({N}), "Batch.terminated has shape ",
+              batch.terminated.sizes(), ", expected [", N, "]");
+  UpdateStats stats;
+  torch::Tensor alpha = m_log_alpha.exp().detach();  // 0-d
+  stats.alpha = alpha;
+
+  // Critic step.
+  torch::Tensor next_q_value;  // [N]
+  {
+    torch::NoGradGuard no_grad;
+    PolicySample next = m_actor->sample(batch.next_obs, standard_normal(N));
+    auto [qf1_next_target, qf2_next_target] = m_target_critic->forward(batch.next_obs, next.action);
+    next_q_value = soft_q_target(batch.reward, batch.terminated, batch.discount, qf1_next_target, qf2_next_target,
+                                 alpha, next.log_prob);
+  }
+  auto [qf1_a_values, qf2_a_values] = m_critic->forward(batch.obs, batch.action);
+  torch::Tensor qf_loss = critic_loss(qf1_a_values, qf2_a_values, next_q_value);
+  m_critic_optimizer->zero_grad();
+  qf_loss.backward();
+  m_critic_optimizer->step();
+  stats.critic_loss = qf_loss.detach();
+  stats.q1 = qf1_a_values.detach().mean();
+  stats.q2 = qf2_a_values.detach().mean();
+
+  // Actor step. The critic's encoding needs no gradient: only the action
+  // path carries the actor's gradient (the critic's own gradients from this
+  // backward are cleared by the next critic step's zero_grad).
+  PolicySample pi = m_actor->sample(batch.obs, standard_normal(N));
+  torch::Tensor critic_h;
+  {
+    torch::NoGradGuard no_grad;
+    critic_h = m_critic->encoder->forward(batch.obs);
+  }
+  auto [qf1_pi, qf2_pi] = m_critic->heads(critic_h, pi.action);
+  torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
+  m_actor_optimizer->zero_grad();
+  policy_loss.backward();
+  m_actor_optimizer->step();
+  stats.actor_loss = policy_loss.detach();
+  stats.entropy = -pi.log_prob.detach().mean();
+
+  // Temperature step, on the actor step's log pi (detached).
+  torch::Tensor alpha_loss = temperature_loss(m_log_alpha, pi.log_prob, m_sac.target_entropy);
+  m_alpha_optimizer->zero_grad();
+  alpha_loss.backward();
+  m_alpha_optimizer->step();
+  stats.temperature_loss = alpha_loss.detach();
+
+  // Target critics (encoder included).
+  polyak_update(m_target_critic->parameters(), m_critic->parameters(), m_sac.tau);
+  return stats;
+}
+
+torch::Tensor SacAgent::act(const ObsBatch& obs, bool deterministic) {
+  torch::NoGradGuard no_grad;
+  auto [mean, log_std] = m_actor->forward(obs);
+  if (deterministic) return torch::tanh(mean);
+  return squashed_gaussian_sample(mean, log_std, standard_normal(mean.size(0))).action;
+}
+
+void SacAgent::save(torch::serialize::OutputArchive& archive) {
+  write_module(archive, "actor", *m_actor);
+  write_module(archive, "critic", *m_critic);
+  write_module(archive, "target_critic", *m_target_critic);
+  archive.write("log_alpha", m_log_alpha.detach());
+  write_optimizer(archive, "actor_optimizer", *m_actor_optimizer);
+  write_optimizer(archive, "critic_optimizer", *m_critic_optimizer);
+  write_optimizer(archive, "alpha_optimizer", *m_alpha_optimizer);
+  archive.write("generator_state", m_generator.get_state());
+}
+
+void SacAgent::load(torch::serialize::InputArchive& archive) {
+  read_module(archive, "actor", *m_actor);
+  read_module(archive, "critic", *m_critic);
+  read_module(archive, "target_critic", *m_target_critic);
+  torch::Tensor log_alpha;
+  archive.read("log_alpha", log_alpha);
+  {
+    torch::NoGradGuard no_grad;
+    m_log_alpha.copy_(log_alpha);
+  }
+  read_optimizer(archive, "actor_optimizer", *m_actor_optimizer);
+  read_optimizer(archive, "critic_optimizer", *m_critic_optimizer);
+  read_optimizer(archive, "alpha_optimizer", *m_alpha_optimizer);
+  torch::Tensor state;
+  archive.read("generator_state", state);
+  std::lock_guard<std::mutex> lock(m_generator.mutex());
+  m_generator.set_state(state.cpu());
+}
+
+}  // namespace hexnav::learn
