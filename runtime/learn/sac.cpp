@@ -228,8 +228,13 @@ UpdateStats SacAgent::update(const Batch& batch) {
   stats.actor_loss = policy_loss.detach();
   stats.entropy = -pi.log_prob.detach().mean();
 
-  // Temperature step, on the actor step's log pi (detached).
-  torch::Tensor alpha_loss = temperature_loss(m_log_alpha, pi.log_prob, m_sac.target_entropy);
+  // Temperature step, on a fresh sample of the updated actor (as CleanRL).
+  torch::Tensor log_pi;
+  {
+    torch::NoGradGuard no_grad;
+    log_pi = m_actor->sample(batch.obs, standard_normal(N)).log_prob;
+  }
+  torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
   m_alpha_optimizer->zero_grad();
   alpha_loss.backward();
   m_alpha_optimizer->step();

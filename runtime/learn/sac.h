@@ -155,7 +155,7 @@ struct Batch {
 struct UpdateStats {
   torch::Tensor critic_loss;       // mse(Q1, y) + mse(Q2, y)
   torch::Tensor actor_loss;        // mean(alpha log pi - min Q)
-  torch::Tensor temperature_loss;  // -mean(alpha (log pi + target entropy))
+  torch::Tensor temperature_loss;  // -mean(alpha (log pi + target entropy)), log pi of the updated actor
   torch::Tensor alpha;             // exp(log_alpha) used in this update's losses
   torch::Tensor entropy;           // -mean(log pi) of the actor step's sample
   torch::Tensor q1;                // mean Q1(s, a) of the batch
@@ -169,7 +169,10 @@ class SacAgent {
   // a copy of the critic, log_alpha and the three Adam optimisers, on `device`.
   SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& sac, torch::Device device);
 
-  // One SAC update: critic step, actor step, temperature step, target update.
+  // One SAC update, in CleanRL's order: critic step (target from the actor's
+  // sample at x' and the target critics), actor step, temperature step (on a
+  // fresh no-grad sample of the updated actor), Polyak update of the target
+  // critics. Draws three [N, A] noise tensors from generator(), in that order.
   UpdateStats update(const Batch& batch);
 
   // The policy's action [N, A] for obs, without gradients: tanh(mean) when

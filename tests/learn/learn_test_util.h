@@ -1,0 +1,68 @@
+#pragma once
+// The first include of every learner test: LibTorch and the learner's
+// headers, then Catch. LibTorch's c10/util/Logging.h defines CHECK (glog's in
+// 1.13, c10's own in 2.11), which would silently replace Catch's CHECK with
+// an aborting check that Catch never counts; it is undefined here, before
+// Catch defines its own. Also: random observation batches of the shapes a
+// ModelConfig expects; padding is zero and masks are uint8, as the simulator
+// writes them.
+#include <torch/torch.h>
+
+#include "learn/attention.h"
+#include "learn/encoder.h"
+#include "learn/mlp.h"
+#include "learn/model_config.h"
+#include "learn/parameter_report.h"
+#include "learn/sac.h"
+
+#undef CHECK
+#include <catch2/catch.hpp>
+
+namespace hexnav::learn::test {
+
+// Seeds LibTorch's default generator and uses one intra-op thread, so every
+// test's numbers repeat.
+inline void deterministic_setup(uint64_t seed) {
+  at::set_num_threads(1);
+  torch::manual_seed(seed);
+}
+
+// A batch of N observations of `kind`'s observation kind, about `present` of
+// the triangles / cells present (uint8 masks), features standard normal.
+inline ObsBatch random_obs(EncoderKind kind, const ModelConfig& c, int64_t N, double present = 0.6) {
+  ObsBatch obs;
+  auto mask = [&](std::vector<int64_t> shape) {
+    return (torch::rand(shape) < present).to(torch::kUInt8);
+  };
+  const std::string obs_kind = observation_kind_of(kind);
+  if (obs_kind == "hex") {
+    obs.cell_mask = mask({N, c.M});
+    obs.tri_mask = mask({N, c.M, c.K_cell}) * obs.cell_mask.unsqueeze(2);
+    obs.E = torch::randn({N, c.M, c.K_cell, c.triangle_features}) * obs.tri_mask.unsqueeze(3);
+    obs.centers = torch::randn({N, c.M, 2}) * 3.0 * obs.cell_mask.unsqueeze(2);
+  } else if (obs_kind == "tris") {
+    obs.mask = mask({N, c.N_max});
+    obs.T = torch::randn({N, c.N_max, c.triangle_features}) * obs.mask.unsqueeze(2);
+  } else {
+    obs.global = torch::rand({N, c.raster_channels, c.G, c.G}) * 2.0 - 1.0;
+    obs.local = torch::rand({N, c.raster_channels, c.P, c.P}) * 2.0 - 1.0;
+  }
+  obs.nav = torch::randn({N, c.nav_features});
+  return obs;
+}
+
+// The same observation with every mask 0 (and zero padding everywhere);
+// RASTER has no masks: its images are zero.
+inline ObsBatch empty_obs(EncoderKind kind, const ModelConfig& c, int64_t N) {
+  ObsBatch obs = random_obs(kind, c, N);
+  for (torch::Tensor* t : {&obs.E, &obs.tri_mask, &obs.centers, &obs.cell_mask, &obs.T, &obs.mask, &obs.global,
+                           &obs.local})
+    if (t->defined()) t->zero_();
+  return obs;
+}
+
+inline double max_abs_diff(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a - b).abs().max().item<double>();
+}
+
+}  // namespace hexnav::learn::test
