@@ -1,0 +1,135 @@
+#include "learn_test_util.h"
+
+#include <torch/cuda.h>
+
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+#include <ATen/cuda/CUDAGraph.h>
+#include <c10/cuda/CUDAGuard.h>
+#include <c10/cuda/CUDAStream.h>
+#endif
+
+using namespace hexnav::learn;
+
+namespace {
+
+// CUDA tests run where a device answers; elsewhere they pass with a warning.
+bool cuda_or_skip() {
+  if (torch::cuda::is_available()) {
+    // Full float32 matrix maths, so CPU and CUDA differ by summation order only.
+    at::globalContext().setAllowTF32CuBLAS(false);
+    at::globalContext().setAllowTF32CuDNN(false);
+    return true;
+  }
+  WARN("no CUDA device: skipped");
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("every encoder gives the same h on CUDA as on the CPU", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  const ModelConfig c = model_config(ModelSize::small);
+  for (EncoderKind kind : all_encoder_kinds()) {
+    test::deterministic_setup(30);
+    auto encoder = make_encoder(kind, c, Activation::silu);
+    ObsBatch obs = test::random_obs(kind, c, 16);
+    torch::NoGradGuard no_grad;
+    torch::Tensor h_cpu = encoder->forward(obs);
+    encoder->to(torch::kCUDA);
+    torch::Tensor h_cuda = encoder->forward(obs.to(torch::kCUDA)).cpu();
+    const double diff = test::max_abs_diff(h_cpu, h_cuda);
+    std::cout << encoder_kind_name(kind) << ": max |h_cpu - h_cuda| = " << diff << "\n";
+    INFO(encoder_kind_name(kind));
+    // Other kernels sum in other orders (float32, TF32 off): 1e-4 on LN-scaled values.
+    CHECK(diff < 1e-4);
+  }
+}
+
+TEST_CASE("an SAC update on CUDA gives finite losses and the policy acts on the device", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  const ModelConfig c = model_config(ModelSize::small);
+  for (EncoderKind kind : all_encoder_kinds()) {
+    test::deterministic_setup(31);
+    SacAgent agent(kind, c, SacConfig{}, torch::kCUDA);
+    Batch b;
+    b.obs = test::random_obs(kind, c, 32).to(torch::kCUDA);
+    b.next_obs = test::random_obs(kind, c, 32).to(torch::kCUDA);
+    b.action = (torch::rand({32, 2}) * 2.0 - 1.0).to(torch::kCUDA);
+    b.reward = torch::randn({32}).to(torch::kCUDA);
+    b.terminated = torch::zeros({32}).to(torch::kCUDA);
+    b.discount = 0.975;
+    UpdateStats stats;
+    for (int i = 0; i < 3; ++i) stats = agent.update(b);
+    INFO(encoder_kind_name(kind));
+    CHECK(stats.critic_loss.is_cuda());
+    CHECK(std::isfinite(stats.critic_loss.item<double>()));
+    CHECK(std::isfinite(stats.actor_loss.item<double>()));
+    CHECK(std::isfinite(stats.temperature_loss.item<double>()));
+    torch::Tensor a = agent.act(b.obs, false);
+    CHECK(a.is_cuda());
+    CHECK(a.abs().max().item<double>() < 1.0);
+  }
+}
+
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+namespace {
+
+// Every defined field of `to` overwritten in place by `from`'s values.
+void copy_obs(ObsBatch& to, const ObsBatch& from) {
+  for (auto [dst, src] : {std::pair{&to.E, &from.E}, {&to.tri_mask, &from.tri_mask}, {&to.centers, &from.centers},
+                          {&to.cell_mask, &from.cell_mask}, {&to.T, &from.T}, {&to.mask, &from.mask},
+                          {&to.global, &from.global}, {&to.local, &from.local}, {&to.nav, &from.nav}})
+    if (dst->defined()) dst->copy_(*src);
+}
+
+}  // namespace
+
+TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and replay the eager results", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  const ModelConfig c = model_config(ModelSize::small);
+  for (EncoderKind kind : all_encoder_kinds()) {
+    test::deterministic_setup(32);
+    auto encoder = make_encoder(kind, c, Activation::silu);
+    encoder->to(torch::kCUDA);
+    ObsBatch obs = test::random_obs(kind, c, 8).to(torch::kCUDA);  // the graph's static input
+    auto forward_backward = [&]() {
+      for (auto& p : encoder->parameters())
+        if (p.grad().defined()) p.grad().zero_();
+      torch::Tensor h = encoder->forward(obs);
+      h.pow(2).sum().backward();
+      return h;
+    };
+    c10::cuda::CUDAStream stream = c10::cuda::getStreamFromPool();
+    torch::Tensor h_graph;
+    std::vector<torch::Tensor> grads_graph;
+    torch::Tensor h_eager;
+    {
+      c10::cuda::CUDAStreamGuard guard(stream);
+      for (int i = 0; i < 3; ++i) forward_backward();  // warm-up on the capture stream
+      at::cuda::CUDAGraph graph;
+      graph.capture_begin();
+      h_graph = forward_backward();
+      graph.capture_end();
+
+      copy_obs(obs, test::random_obs(kind, c, 8).to(torch::kCUDA));  // new values, same buffers
+      graph.replay();
+      h_graph = h_graph.clone();
+      for (auto& p : encoder->parameters()) grads_graph.push_back(p.grad().clone());
+      h_eager = forward_backward();
+    }
+    torch::cuda::synchronize();
+    INFO(encoder_kind_name(kind));
+    CHECK(torch::isfinite(h_graph).all().item<bool>());
+    // The replay runs the same forward kernels on the same data as the eager
+    // call; some backward kernels add with atomics in any order (relative 1e-5).
+    CHECK(test::max_abs_diff(h_graph, h_eager) < 1e-6);
+    auto params = encoder->parameters();
+    double worst = 0.0;
+    for (size_t i = 0; i < params.size(); ++i)
+      worst = std::max(worst, test::max_abs_diff(grads_graph[i], params[i].grad()) /
+                                  (1.0 + params[i].grad().abs().max().item<double>()));
+    std::cout << encoder_kind_name(kind) << ": CUDA graph replay, max relative gradient difference " << worst << "\n";
+    CHECK(worst < 1e-5);
+  }
+}
+#endif
