@@ -281,6 +281,56 @@ class CudaBatchEnv final : public BatchEnv {
 
   MapStore& map_store() override { return *m_store; }
 
+  EnvState save_state() override {
+    synchronize_stream();
+    EnvState st;
+    st.seed = m_seed;
+    st.step_calls = m_step_calls;
+    st.refresh_due = m_refresh_due;
+    HEXNAV_CUDA_CHECK(cudaMemcpy(&st.curriculum, m_st.curriculum, sizeof(Curriculum), cudaMemcpyDeviceToHost));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(st.totals, m_st.totals, sizeof(st.totals), cudaMemcpyDeviceToHost));
+    const size_t n = state_layout(m_config).size();
+    for (size_t i = 0; i < n; ++i) {
+      std::vector<uint8_t> bytes(size_t(m_views[i].bytes()));
+      HEXNAV_CUDA_CHECK(cudaMemcpy(bytes.data(), m_views[i].data, bytes.size(), cudaMemcpyDeviceToHost));
+      st.buffers.push_back(std::move(bytes));
+    }
+    // the device's record of used slots and the unused head since the last refresh
+    std::vector<uint8_t> used(size_t(m_pool.size()));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(used.data(), m_st.slot_used, used.size(), cudaMemcpyDeviceToHost));
+    m_pool.mark_used(used);
+    int32_t head = 0;
+    HEXNAV_CUDA_CHECK(cudaMemcpy(&head, m_st.unused_head, sizeof(head), cudaMemcpyDeviceToHost));
+    st.pool = m_pool.state(head);
+    return st;
+  }
+
+  void restore_state(const EnvState& st) override {
+    check_env_state_fits(m_config, st);
+    synchronize_stream();
+    m_pool.restore(st.pool);
+    upload_bank();
+    synchronize_stream();
+    for (size_t i = 0; i < st.buffers.size(); ++i) {
+      HEXNAV_CUDA_CHECK(cudaMemcpy(m_views[i].data, st.buffers[i].data(), st.buffers[i].size(), cudaMemcpyHostToDevice));
+    }
+    m_seed = st.seed;
+    m_step_calls = st.step_calls;
+    m_refresh_due = st.refresh_due;
+    upload_unused();
+    HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.unused_head, &st.pool.unused_head, sizeof(int32_t), cudaMemcpyHostToDevice));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.curriculum, &st.curriculum, sizeof(Curriculum), cudaMemcpyHostToDevice));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(m_st.totals, st.totals, sizeof(st.totals), cudaMemcpyHostToDevice));
+    HEXNAV_CUDA_CHECK(cudaMemset(m_st.slot_used, 0, size_t(m_pool.size())));
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+    synchronize_stream();
+  }
+
+  void pin_maps_regenerating(const int32_t* ids, int64_t n) override {
+    for (int64_t i = 0; i < n; ++i) m_pool.pin_regenerating(ids[i]);
+    m_obs_bank->sync(*m_store, m_stream);
+  }
+
   std::vector<BufferView> buffers() override { return m_views; }
 
   Curriculum curriculum() const override {

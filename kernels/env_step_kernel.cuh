@@ -289,7 +289,7 @@ __device__ inline int32_t group_first_blocked(const MapView& m, bool candidate, 
 __device__ inline StartGoal sample_start_goal_group(const MapView& m, const RngStream& rng, uint32_t episode,
                                                     float t, const StepParams& sp, const ResetGroup& g,
                                                     ResetShared& sh) {
-  const SamplerPlan plan = sampler_plan(rng, episode, t);
+  const SamplerPlan plan = sampler_plan(rng, episode, t, sp.no_sight_probability);
   const int32_t lane = g.lane(), warp = g.warp();
   const int32_t attempts = sampler_attempts(sp);
   for (int32_t round = 0; round < attempts; round += g.width()) {

@@ -61,5 +61,6 @@ if(HEXNAV_TORCH)
   file(GLOB hexnav_learn_sources CONFIGURE_DEPENDS learn/*.cpp)
   add_library(hexnav_learn STATIC ${hexnav_learn_sources})
   target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(hexnav_learn PUBLIC torch PRIVATE hexnav_flags)
+  target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime
+                        PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
 endif()

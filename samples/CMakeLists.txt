@@ -1,5 +1,13 @@
 file(GLOB hexnav_cli_sources CONFIGURE_DEPENDS hexnav/*.cpp)
+# `hexnav train` where LibTorch is
+if(NOT HEXNAV_TORCH)
+  list(FILTER hexnav_cli_sources EXCLUDE REGEX "train_command\\.cpp$")
+endif()
 if(hexnav_cli_sources)
   add_executable(hexnav ${hexnav_cli_sources})
   target_link_libraries(hexnav PRIVATE hexnav_flags hexnav_maps hexnav_render hexnav_runtime hexnav_obs hexnav_cpu CLI11::CLI11 nlohmann_json::nlohmann_json hexnav_stb)
+  if(HEXNAV_TORCH)
+    target_link_libraries(hexnav PRIVATE hexnav_learn)
+    target_compile_definitions(hexnav PRIVATE HEXNAV_WITH_TRAIN)
+  endif()
 endif()

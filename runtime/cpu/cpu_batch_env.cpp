@@ -155,6 +155,35 @@ class CpuBatchEnv final : public BatchEnv {
 
   MapStore& map_store() override { return *m_store; }
 
+  EnvState save_state() override {
+    EnvState st;
+    st.seed = m_seed;
+    st.step_calls = m_step_calls;
+    st.refresh_due = m_refresh_due;
+    st.curriculum = m_curriculum;
+    std::copy(std::begin(m_totals), std::end(m_totals), std::begin(st.totals));
+    for (size_t i = 0; i < state_layout(m_config).size(); ++i) st.buffers.push_back(m_storage[i]);
+    st.pool = m_pool.state(m_pool.unused_head());
+    return st;
+  }
+
+  void restore_state(const EnvState& st) override {
+    check_env_state_fits(m_config, st);
+    m_pool.restore(st.pool);
+    attach_all_slots();
+    for (size_t i = 0; i < st.buffers.size(); ++i) std::copy(st.buffers[i].begin(), st.buffers[i].end(), m_storage[i].begin());
+    m_seed = st.seed;
+    m_step_calls = st.step_calls;
+    m_refresh_due = st.refresh_due;
+    m_curriculum = st.curriculum;
+    std::copy(std::begin(st.totals), std::end(st.totals), std::begin(m_totals));
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+  }
+
+  void pin_maps_regenerating(const int32_t* ids, int64_t n) override {
+    for (int64_t i = 0; i < n; ++i) m_pool.pin_regenerating(ids[i]);
+  }
+
   std::vector<BufferView> buffers() override { return m_buffers; }
 
   Curriculum curriculum() const override { return m_curriculum; }

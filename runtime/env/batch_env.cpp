@@ -1,5 +1,7 @@
 #include "env/batch_env.h"
 
+#include <cstring>
+
 #include "core/error.h"
 #include "obs/features.h"
 
@@ -20,6 +22,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.clearance = c.task.alpha / 4.0f;
   sp.tries_per_level = c.reset.tries_per_level;
   sp.fixed_difficulty = c.reset.fixed_difficulty;
+  sp.no_sight_probability = c.reset.no_sight_probability;
   sp.seed = seed;
   return sp;
 }
@@ -33,6 +36,112 @@ EnvStats stats_from_totals(const int64_t* t) {
   s.truncations = t[4];
   s.fresh_resets = t[5];
   return s;
+}
+
+namespace {
+
+constexpr uint64_t kEnvStateMagic = 0x31657461746e7668ull;  // "hvntate1"
+
+struct ByteWriter {
+  std::vector<uint8_t> out;
+  template <class T>
+  void put(const T& v) {
+    const auto* p = reinterpret_cast<const uint8_t*>(&v);
+    out.insert(out.end(), p, p + sizeof(T));
+  }
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    put(uint64_t(v.size()));
+    const auto* p = reinterpret_cast<const uint8_t*>(v.data());
+    out.insert(out.end(), p, p + v.size() * sizeof(T));
+  }
+};
+
+struct ByteReader {
+  const std::vector<uint8_t>& in;
+  size_t at = 0;
+  void need(size_t n) const {
+    if (in.size() - at < n) {
+      throw Error("environment state: truncated at byte " + std::to_string(at) + " of " + std::to_string(in.size()));
+    }
+  }
+  template <class T>
+  T get() {
+    need(sizeof(T));
+    T v;
+    std::memcpy(&v, in.data() + at, sizeof(T));
+    at += sizeof(T);
+    return v;
+  }
+  template <class T>
+  std::vector<T> get_vector() {
+    const uint64_t n = get<uint64_t>();
+    if (n > (in.size() - at) / sizeof(T)) need(size_t(-1));
+    std::vector<T> v(static_cast<size_t>(n));
+    std::memcpy(v.data(), in.data() + at, size_t(n) * sizeof(T));
+    at += size_t(n) * sizeof(T);
+    return v;
+  }
+};
+
+}  // namespace
+
+std::vector<uint8_t> serialize_env_state(const EnvState& st) {
+  ByteWriter w;
+  w.put(kEnvStateMagic);
+  w.put(st.seed);
+  w.put(st.step_calls);
+  w.put(uint8_t(st.refresh_due));
+  w.put(st.curriculum);
+  for (int64_t t : st.totals) w.put(t);
+  w.put(uint64_t(st.buffers.size()));
+  for (const auto& b : st.buffers) w.put_vector(b);
+  w.put(st.pool.stream_seed);
+  w.put_vector(st.pool.slot_ids);
+  w.put_vector(st.pool.used);
+  w.put_vector(st.pool.unused);
+  w.put(st.pool.unused_head);
+  w.put(st.pool.next_to_take);
+  w.put(uint8_t(st.pool.refreshed));
+  return w.out;
+}
+
+EnvState parse_env_state(const std::vector<uint8_t>& bytes) {
+  ByteReader r{bytes};
+  if (r.get<uint64_t>() != kEnvStateMagic) throw Error("environment state: not a hexnav environment state");
+  EnvState st;
+  st.seed = r.get<uint64_t>();
+  st.step_calls = r.get<int64_t>();
+  st.refresh_due = r.get<uint8_t>() != 0;
+  st.curriculum = r.get<Curriculum>();
+  for (int64_t& t : st.totals) t = r.get<int64_t>();
+  const uint64_t buffers = r.get<uint64_t>();
+  if (buffers > 64) throw Error("environment state: " + std::to_string(buffers) + " buffers");
+  for (uint64_t i = 0; i < buffers; ++i) st.buffers.push_back(r.get_vector<uint8_t>());
+  st.pool.stream_seed = r.get<uint64_t>();
+  st.pool.slot_ids = r.get_vector<int32_t>();
+  st.pool.used = r.get_vector<uint8_t>();
+  st.pool.unused = r.get_vector<int32_t>();
+  st.pool.unused_head = r.get<int32_t>();
+  st.pool.next_to_take = r.get<int64_t>();
+  st.pool.refreshed = r.get<uint8_t>() != 0;
+  if (r.at != bytes.size()) throw Error("environment state: " + std::to_string(bytes.size() - r.at) + " bytes left over");
+  return st;
+}
+
+void check_env_state_fits(const EnvConfig& config, const EnvState& st) {
+  const std::vector<BufferView> layout = state_layout(config);
+  if (st.buffers.size() != layout.size()) {
+    throw Error("restore_state: the state has " + std::to_string(st.buffers.size()) + " buffers, this environment " +
+                std::to_string(layout.size()));
+  }
+  for (size_t i = 0; i < layout.size(); ++i) {
+    if (int64_t(st.buffers[i].size()) != layout[i].bytes()) {
+      throw Error("restore_state: buffer " + layout[i].name + " has " + std::to_string(st.buffers[i].size()) +
+                  " bytes, this environment's " + std::to_string(layout[i].bytes()) +
+                  " (another number of environments?)");
+    }
+  }
 }
 
 std::vector<BufferView> state_layout(const EnvConfig& c) {

@@ -11,6 +11,7 @@
 #include "env/buffers.h"
 #include "env/config.h"
 #include "env/batch_logic.h"
+#include "env/map_pool.h"
 #include "env/map_store.h"
 #include "env/step_logic.h"
 
@@ -32,6 +33,27 @@ struct EnvStats {
 
 // EnvStats from the step counters (finish_step_bookkeeping's totals).
 EnvStats stats_from_totals(const int64_t* totals);
+
+// Everything that decides the environments' future, for a checkpoint
+// (DESIGN section 6): restored into an environment built with the same
+// configuration, the next steps are bit-identical to those of the
+// environment that was saved.
+struct EnvState {
+  uint64_t seed = 0;            // the episode seed
+  int64_t step_calls = 0;       // step() calls since reset
+  bool refresh_due = false;     // the pool refreshes at the next step
+  Curriculum curriculum;
+  int64_t totals[kStepTotals] = {};
+  std::vector<std::vector<uint8_t>> buffers;  // the state_layout buffers' bytes, in order
+  MapPoolState pool;
+};
+
+// EnvState as bytes and back (a versioned little-endian layout); parse
+// throws hexnav::Error naming what is wrong with the bytes.
+std::vector<uint8_t> serialize_env_state(const EnvState& state);
+EnvState parse_env_state(const std::vector<uint8_t>& bytes);
+// Throws hexnav::Error where `state`'s buffers do not fit `config`.
+void check_env_state_fits(const EnvConfig& config, const EnvState& state);
 
 class BatchEnv {
  public:
@@ -92,6 +114,15 @@ class BatchEnv {
   // Sizes the scratch of observe_states for n rows (before a CUDA graph
   // capture, which cannot allocate).
   virtual void reserve_states(int64_t n) = 0;
+
+  // The environment's state (after synchronising), and back: the
+  // observation is recomputed after a restore. restore_state throws
+  // hexnav::Error, changing nothing, for a state of another configuration.
+  virtual EnvState save_state() = 0;
+  virtual void restore_state(const EnvState& state) = 0;
+  // Pins each map id once, regenerating the maps the store has freed (a
+  // replay restored from a checkpoint pins the maps its transitions name).
+  virtual void pin_maps_regenerating(const int32_t* ids, int64_t n) = 0;
 
   // The store of the maps this environment references (its pool's, and
   // those that other holders such as a replay pin).

@@ -47,6 +47,9 @@ void validate_config(const EnvConfig& c) {
   if (!(c.reset.fixed_difficulty < 0.0f || (c.reset.fixed_difficulty >= 0.0f && c.reset.fixed_difficulty <= 1.0f))) {
     reject("fixed_difficulty = " + show(c.reset.fixed_difficulty) + " must be in [0, 1] (or negative for the curriculum)");
   }
+  if (!(c.reset.no_sight_probability >= 0.0f && c.reset.no_sight_probability <= 1.0f)) {
+    reject("no_sight_probability = " + show(c.reset.no_sight_probability) + " must be in [0, 1]");
+  }
   require_positive(c.hex.s, "s");
   require_at_least(c.hex.R, 0, "R");
   require_at_least(c.hex.M, 1, "M");

@@ -52,6 +52,10 @@ struct RasterConfig {
 struct ResetConfig {
   int32_t tries_per_level = 64;
   float fixed_difficulty = -1.0f;  // < 0: the adaptive curriculum; in [0, 1]: every reset uses it
+  // A reset at difficulty t asks for no line of sight between start and goal
+  // with probability no_sight_probability * t (DESIGN section 2: 0.5); 1
+  // makes every hard task one without line of sight (the learning test).
+  float no_sight_probability = 0.5f;
 };
 
 struct EnvConfig {

@@ -118,15 +118,15 @@ MapPool::~MapPool() {
   for (auto& t : m_workers) t.join();
 }
 
-void MapPool::restart_stream(uint64_t seed) {
+void MapPool::restart_stream(uint64_t seed, int64_t first) {
   {
     std::lock_guard<std::mutex> lock(m_mutex);
     ++m_epoch;
     m_worker_seed = seed;
     m_generated.clear();
     m_failures.clear();
-    m_next_to_generate = 0;
-    m_next_to_take = 0;
+    m_next_to_generate = first;
+    m_next_to_take = first;
   }
   m_wanted.notify_all();
   m_refreshed = false;
@@ -279,6 +279,102 @@ std::vector<int32_t> MapPool::refresh(const std::vector<uint8_t>& in_use) {
   if (!replaced.empty()) m_refreshed = true;
   rebuild_unused();
   return replaced;
+}
+
+StoredMap MapPool::build_by_id(int32_t id, uint64_t stream_seed) const {
+  if (!m_config.maps.empty()) {
+    if (id < 0 || size_t(id) >= m_config.maps.size()) {
+      throw Error("map id " + std::to_string(id) + " is not one of the " + std::to_string(m_config.maps.size()) +
+                  " explicit maps");
+    }
+    return stored_map_of(*m_config.maps[size_t(id)], m_config);
+  }
+  if (m_config.regime == Regime::bounded) {
+    const int64_t total = int64_t(m_config.generators.size()) * m_config.bounded_seeds;
+    if (id < 0 || id >= total) {
+      throw Error("map id " + std::to_string(id) + " is outside the bounded set [0, " + std::to_string(total) + ")");
+    }
+    return build_map(m_config, m_config.generators[size_t(id / m_config.bounded_seeds)],
+                     m_config.seed_base + uint64_t(id % m_config.bounded_seeds));
+  }
+  if (id < 0) throw Error("map id " + std::to_string(id) + " is negative");
+  return build_map(m_config, stream_generator(m_config, id), stream_map_seed(m_config, stream_seed, id));
+}
+
+MapPoolState MapPool::state(int32_t unused_head) const {
+  MapPoolState st;
+  st.stream_seed = m_stream_seed;
+  for (const Slot& s : m_slots) {
+    st.slot_ids.push_back(s.id);
+    st.used.push_back(s.used ? 1 : 0);
+  }
+  st.unused = m_unused;
+  st.unused_head = unused_head;
+  {
+    std::lock_guard<std::mutex> lock(m_mutex);
+    st.next_to_take = m_next_to_take;
+  }
+  st.refreshed = m_refreshed;
+  return st;
+}
+
+void MapPool::restore(const MapPoolState& st) {
+  if (st.slot_ids.size() != m_slots.size() || st.used.size() != m_slots.size()) {
+    throw Error("restore: the saved pool has " + std::to_string(st.slot_ids.size()) + " slots, this one " +
+                std::to_string(m_slots.size()) + " (another configuration)");
+  }
+  if (st.unused_head < 0 || size_t(st.unused_head) > st.unused.size()) {
+    throw Error("restore: the saved pool's unused head " + std::to_string(st.unused_head) + " is out of range");
+  }
+  for (int32_t slot : st.unused) {
+    if (slot < 0 || slot >= size()) throw Error("restore: saved unused slot " + std::to_string(slot) + " is out of range");
+  }
+  if (streaming()) {
+    stream_map_seed(m_config, st.stream_seed, 0);  // throws for a bad seed
+    std::vector<StoredMap> maps(m_slots.size());
+    std::vector<std::string> failures(m_slots.size());
+    const int32_t threads = thread_count(m_config.generator_threads);
+    std::atomic<int64_t> next{0};
+    auto work = [&] {
+      for (int64_t i; (i = next.fetch_add(1)) < int64_t(maps.size());) {
+        const int32_t id = st.slot_ids[size_t(i)];
+        maps[size_t(i)] = m_store->find(id);
+        if (maps[size_t(i)].map && st.stream_seed == m_stream_seed) continue;
+        try {
+          maps[size_t(i)] = build_by_id(id, st.stream_seed);
+        } catch (const std::exception& e) {
+          failures[size_t(i)] = e.what();
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int32_t t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+    for (size_t i = 0; i < failures.size(); ++i) {
+      if (!failures[i].empty()) throw Error("restore: slot " + std::to_string(i) + ": " + failures[i]);
+    }
+    release_slots();
+    for (size_t i = 0; i < m_slots.size(); ++i) {
+      m_slots[i].map = maps[i];
+      m_slots[i].id = st.slot_ids[i];
+      m_store->insert(m_slots[i].id, m_slots[i].map);
+    }
+    m_stream_seed = st.stream_seed;
+    restart_stream(st.stream_seed, st.next_to_take);
+    m_refreshed = st.refreshed;
+  }
+  for (size_t i = 0; i < m_slots.size(); ++i) m_slots[i].used = st.used[i] != 0;
+  m_unused = st.unused;
+  m_unused_head = st.unused_head;
+}
+
+void MapPool::pin_regenerating(int32_t id) {
+  if (m_store->find(id).map) {
+    m_store->pin(&id, 1);
+    return;
+  }
+  m_store->insert(id, build_by_id(id, m_stream_seed));
 }
 
 int64_t MapPool::maps_generated() const {

@@ -23,6 +23,17 @@
 
 namespace hexnav {
 
+// What decides a pool's future, for a checkpoint (MapPool::state/restore).
+struct MapPoolState {
+  uint64_t stream_seed = 0;          // the episode seed whose stream the slots hold
+  std::vector<int32_t> slot_ids;     // [size] map id in each slot
+  std::vector<uint8_t> used;         // [size] 1 once an episode started on the slot since its map came
+  std::vector<int32_t> unused;       // slots no episode has used, slot order (unbounded)
+  int32_t unused_head = 0;           // resets took unused[0 .. unused_head)
+  int64_t next_to_take = 0;          // the next stream index a refresh takes
+  bool refreshed = false;            // a refresh replaced slots since the stream started
+};
+
 class MapPool {
  public:
   // Fills the pool for config.seed.
@@ -66,6 +77,19 @@ class MapPool {
   // returns nothing.
   std::vector<int32_t> refresh(const std::vector<uint8_t>& in_use);
 
+  // The pool's state; `unused_head` as given (the CUDA backend keeps the
+  // head on the device).
+  MapPoolState state(int32_t unused_head) const;
+  // Back to a saved state: the slots' maps regenerated from their ids where
+  // the store does not hold them, the stream continued from next_to_take.
+  // Throws hexnav::Error, changing nothing, where the state does not fit
+  // this pool (another size or regime).
+  void restore(const MapPoolState& state);
+  // The map behind `id` in this configuration (bounded: generator and seed
+  // index; explicit: index; unbounded: stream map `id` of the current
+  // stream's seed), made resident in the store and pinned once.
+  void pin_regenerating(int32_t id);
+
   int64_t maps_generated() const;
   double generation_seconds() const;  // summed worker time
   double maps_per_second() const;     // generated maps over wall time since construction
@@ -76,10 +100,11 @@ class MapPool {
     int32_t id = 0;
     bool used = false;
   };
+  StoredMap build_by_id(int32_t id, uint64_t stream_seed) const;
   // The next stream map (its index in *id), waiting until a worker made it.
   StoredMap take_next_stream_map(int32_t* id);
-  // Points the workers at the stream of `seed`, from map 0.
-  void restart_stream(uint64_t seed);
+  // Points the workers at the stream of `seed`, from map `first`.
+  void restart_stream(uint64_t seed, int64_t first = 0);
   void fill_from_stream();
   void release_slots();
   void worker();

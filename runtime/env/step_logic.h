@@ -38,6 +38,7 @@ struct StepParams {
   float clearance = 0.0075f;      // alpha / 4: reset sampler clearance
   int32_t tries_per_level = 64;
   float fixed_difficulty = -1.0f; // < 0: the curriculum draws t
+  float no_sight_probability = 0.5f;  // times t: the chance a reset asks for no line of sight
   uint64_t seed = 0;
 };
 
@@ -128,9 +129,9 @@ struct SamplerPlan {
   bool want_no_sight, want_periphery;
 };
 
-HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float t) {
+HEXNAV_HD SamplerPlan sampler_plan(const RngStream& rng, uint32_t episode, float t, float no_sight_probability) {
   const RngWords coins = rng.draw(RngPurpose::reset_constraint, episode, 0);
-  return {lerpf(0.05f, 0.35f, t), lerpf(0.20f, 1.20f, t), uniform01(coins.w[0]) < 0.5f * t,
+  return {lerpf(0.05f, 0.35f, t), lerpf(0.20f, 1.20f, t), uniform01(coins.w[0]) < no_sight_probability * t,
           uniform01(coins.w[1]) < 0.25f * t};
 }
 
@@ -203,7 +204,7 @@ HEXNAV_HD bool try_start_goal(const MapView& m, const RngStream& rng, uint32_t e
 template <class Blocked>
 HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, uint32_t episode, float t,
                                       const StepParams& sp, const Blocked& blocked, int32_t* tries = nullptr) {
-  const SamplerPlan plan = sampler_plan(rng, episode, t);
+  const SamplerPlan plan = sampler_plan(rng, episode, t, sp.no_sight_probability);
   const int32_t attempts = sampler_attempts(sp);
   for (int32_t attempt = 0; attempt < attempts; ++attempt) {
     StartGoal sg;

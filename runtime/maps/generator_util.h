@@ -119,6 +119,7 @@ std::vector<Polygon> generate_city(GenContext& ctx);
 std::vector<Polygon> generate_office(GenContext& ctx);
 std::vector<Polygon> generate_maze(GenContext& ctx);
 std::vector<Polygon> generate_teotihuacan(GenContext& ctx);
+std::vector<Polygon> generate_wall_gap(GenContext& ctx);  // test family
 
 }  // namespace gen
 }  // namespace hexnav

@@ -42,7 +42,11 @@ const Family kFamilies[] = {
     {"hex-forest", gen::generate_hex_forest}, {"dungeon", gen::generate_dungeon},
     {"city", gen::generate_city},       {"office", gen::generate_office},
     {"maze", gen::generate_maze},       {"teotihuacan", gen::generate_teotihuacan},
+    // test families after the paper's eight: generated and trained on when
+    // named, never listed by generator_names() (statistics, OOD splits)
+    {"wall-gap", gen::generate_wall_gap},
 };
+constexpr size_t kPaperFamilies = 8;
 
 int family_index(const std::string& name) {
   for (size_t i = 0; i < sizeof(kFamilies) / sizeof(kFamilies[0]); ++i)
@@ -52,7 +56,7 @@ int family_index(const std::string& name) {
 
 std::string known_names() {
   std::string s;
-  for (const std::string& n : generator_names()) s += (s.empty() ? "" : ", ") + n;
+  for (const Family& f : kFamilies) s += (s.empty() ? "" : ", ") + std::string(f.name);
   return s;
 }
 
@@ -279,7 +283,7 @@ std::string budget_name(const Budget& budget) {
 const std::vector<std::string>& generator_names() {
   static const std::vector<std::string> names = [] {
     std::vector<std::string> v;
-    for (const Family& f : kFamilies) v.push_back(f.name);
+    for (size_t i = 0; i < kPaperFamilies; ++i) v.push_back(kFamilies[i].name);
     return v;
   }();
   return names;

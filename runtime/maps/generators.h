@@ -23,6 +23,8 @@ std::string budget_name(const Budget& budget);
 
 // forest, ruins, hex-forest, dungeon, city, office, maze, teotihuacan.
 const std::vector<std::string>& generator_names();
+// is_generator also accepts the test family "wall-gap" (one wall across D with
+// one gap), which generator_names() does not list.
 bool is_generator(const std::string& name);
 
 // The raw polygons of family `name` for (seed, budget); throws hexnav::Error

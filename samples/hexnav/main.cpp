@@ -9,6 +9,9 @@
 #include "core/error.h"
 #include "inspect_commands.h"
 #include "maps_command.h"
+#if defined(HEXNAV_WITH_TRAIN)
+#include "train_command.h"
+#endif
 
 int main(int argc, char** argv) {
   CLI::App app{"hexnav: a batch simulator for goal-conditioned 2D navigation (HEX-PMA)", "hexnav"};
@@ -18,6 +21,9 @@ int main(int argc, char** argv) {
   hexnav::cli::Action action;
   hexnav::cli::add_maps_command(app, &action);
   hexnav::cli::add_inspect_commands(app, &action);
+#if defined(HEXNAV_WITH_TRAIN)
+  hexnav::cli::add_train_command(app, &action);
+#endif
 
   try {
     app.parse(argc, argv);

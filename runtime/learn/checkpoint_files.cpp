@@ -1,0 +1,183 @@
+#include "learn/checkpoint_files.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+
+namespace hexnav::learn {
+namespace fs = std::filesystem;
+namespace {
+
+uint64_t fnv1a(const uint8_t* p, size_t n) {
+  uint64_t h = 1469598103934665603ull;
+  for (size_t i = 0; i < n; ++i) {
+    h ^= p[i];
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+[[noreturn]] void fail(const std::string& what, const std::string& path) {
+  throw Error(what + " " + path + ": " + std::strerror(errno));
+}
+
+void write_synced(const std::string& path, const uint8_t* data, size_t n) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) fail("cannot create", path);
+  size_t done = 0;
+  while (done < n) {
+    const ssize_t w = ::write(fd, data + done, n - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      const int saved = errno;
+      ::close(fd);
+      errno = saved;
+      fail("cannot write", path);
+    }
+    done += size_t(w);
+  }
+  if (::fsync(fd) != 0) {
+    const int saved = errno;
+    ::close(fd);
+    errno = saved;
+    fail("cannot sync", path);
+  }
+  if (::close(fd) != 0) fail("cannot close", path);
+}
+
+void sync_folder(const std::string& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+
+std::vector<uint8_t> read_all(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot read " + path);
+  return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs) {
+  const fs::path final_dir(dir);
+  const fs::path partial = final_dir.parent_path() / (".partial-" + final_dir.filename().string());
+  std::error_code ec;
+  fs::remove_all(partial, ec);
+  fs::create_directories(partial, ec);
+  if (ec) throw Error("cannot create " + partial.string() + ": " + ec.message());
+  try {
+    nlohmann::json manifest;
+    manifest["format"] = "hexnav-checkpoint/1";
+    for (const auto& [name, bytes] : blobs) {
+      nlohmann::json parts = nlohmann::json::array();
+      for (size_t at = 0, k = 0; at < bytes.size() || (at == 0 && k == 0); ++k) {
+        const size_t n = std::min(bytes.size() - at, size_t(kMaxCheckpointFileBytes));
+        char file[64];
+        std::snprintf(file, sizeof file, "%s.%03zu", name.c_str(), k);
+        write_synced((partial / file).string(), bytes.data() + at, n);
+        parts.push_back({{"file", file}, {"bytes", n}, {"fnv1a", fnv1a(bytes.data() + at, n)}});
+        at += n;
+        if (n == 0) break;
+      }
+      manifest["blobs"][name] = parts;
+    }
+    const std::string text = manifest.dump(1);
+    write_synced((partial / "manifest.json").string(), reinterpret_cast<const uint8_t*>(text.data()), text.size());
+    sync_folder(partial.string());
+    fs::remove_all(final_dir, ec);
+    fs::rename(partial, final_dir, ec);
+    if (ec) throw Error("cannot rename " + partial.string() + " to " + final_dir.string() + ": " + ec.message());
+    sync_folder(final_dir.parent_path().string());
+  } catch (...) {
+    fs::remove_all(partial, ec);
+    throw;
+  }
+}
+
+CheckpointBlobs read_checkpoint(const std::string& dir) {
+  const fs::path root(dir);
+  const std::vector<uint8_t> text = read_all((root / "manifest.json").string());
+  nlohmann::json manifest;
+  try {
+    manifest = nlohmann::json::parse(text.begin(), text.end());
+  } catch (const std::exception& e) {
+    throw Error("checkpoint " + dir + ": manifest.json is not valid JSON (" + e.what() + ")");
+  }
+  if (manifest.value("format", "") != "hexnav-checkpoint/1") {
+    throw Error("checkpoint " + dir + ": manifest.json is not a hexnav-checkpoint/1 manifest");
+  }
+  CheckpointBlobs blobs;
+  for (const auto& [name, parts] : manifest.at("blobs").items()) {
+    std::vector<uint8_t>& out = blobs[name];
+    for (const auto& part : parts) {
+      const std::string file = (root / part.at("file").get<std::string>()).string();
+      const std::vector<uint8_t> bytes = read_all(file);
+      if (bytes.size() != part.at("bytes").get<size_t>() ||
+          fnv1a(bytes.data(), bytes.size()) != part.at("fnv1a").get<uint64_t>()) {
+        throw Error("checkpoint " + dir + ": " + file + " does not match its manifest (size or checksum)");
+      }
+      out.insert(out.end(), bytes.begin(), bytes.end());
+    }
+  }
+  return blobs;
+}
+
+std::vector<std::string> list_checkpoints(const std::string& checkpoints_dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(checkpoints_dir, ec)) return out;
+  for (const auto& entry : fs::directory_iterator(checkpoints_dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (entry.is_directory() && name.rfind("step-", 0) == 0) out.push_back(entry.path().string());
+  }
+  std::sort(out.begin(), out.end());  // step-%012lld: lexical = numeric
+  return out;
+}
+
+void prune_checkpoints(const std::string& checkpoints_dir, int32_t keep) {
+  std::vector<std::string> all = list_checkpoints(checkpoints_dir);
+  std::error_code ec;
+  for (size_t i = 0; i + size_t(std::max(keep, 1)) < all.size(); ++i) fs::remove_all(all[i], ec);
+}
+
+void write_file_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".partial";
+  write_synced(tmp, reinterpret_cast<const uint8_t*>(text.data()), text.size());
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int saved = errno;
+    std::remove(tmp.c_str());
+    errno = saved;
+    fail("cannot rename onto", path);
+  }
+}
+
+void check_writable_folder(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw Error("output folder " + dir + ": cannot create it (" + ec.message() + ")");
+  const std::string probe = (fs::path(dir) / ".write-probe").string();
+  const std::string text(4096, 'x');
+  try {
+    write_synced(probe, reinterpret_cast<const uint8_t*>(text.data()), text.size());
+  } catch (const Error& e) {
+    std::remove(probe.c_str());
+    throw Error(std::string("output folder ") + dir + " is not writable: " + e.what());
+  }
+  std::remove(probe.c_str());
+}
+
+}  // namespace hexnav::learn

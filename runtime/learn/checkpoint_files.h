@@ -1,0 +1,44 @@
+#pragma once
+// The files of a run folder that must never be half-written: checkpoints are
+// folders of parts of at most 16 MiB each (DESIGN section 6), written under
+// a temporary name and renamed, with a manifest of sizes and checksums that
+// a resume verifies. Plain C++.
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace hexnav::learn {
+
+// Largest file a checkpoint writes.
+constexpr int64_t kMaxCheckpointFileBytes = int64_t(16) << 20;
+
+// Named blobs of one checkpoint ("agent", "replay", "env", "trainer").
+using CheckpointBlobs = std::map<std::string, std::vector<uint8_t>>;
+
+// Writes `blobs` as the checkpoint folder `dir` (e.g. run/checkpoints/
+// step-000000100000): parts of at most kMaxCheckpointFileBytes, fsynced, a
+// manifest, then one rename of the whole folder. Throws hexnav::Error naming
+// the path on any failure (the partial folder is removed).
+void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs);
+
+// Reads a checkpoint folder back, verifying the manifest's sizes and
+// checksums; throws hexnav::Error naming the file where one does not match.
+CheckpointBlobs read_checkpoint(const std::string& dir);
+
+// The checkpoint folders under `checkpoints_dir`, oldest first (complete
+// ones only: temporary folders are skipped).
+std::vector<std::string> list_checkpoints(const std::string& checkpoints_dir);
+
+// Removes all but the newest `keep` checkpoints.
+void prune_checkpoints(const std::string& checkpoints_dir, int32_t keep);
+
+// Writes `text` to `path` atomically (temporary file, fsync, rename).
+void write_file_atomically(const std::string& path, const std::string& text);
+
+// Throws hexnav::Error unless `dir` exists (it is created) and a file can be
+// written there: a run learns that its output folder is unusable before it
+// trains.
+void check_writable_folder(const std::string& dir);
+
+}  // namespace hexnav::learn

@@ -1,0 +1,751 @@
+#include "learn/trainer.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "env/batch_env.h"
+#include "learn/checkpoint_files.h"
+#include "learn/parameter_report.h"
+#include "learn/sac.h"
+#include "maps/generators.h"
+#include "render/line_plot.h"
+#include "tensors/torch_tensors.h"
+
+namespace hexnav::learn {
+namespace fs = std::filesystem;
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// Replay indices: Philox keyed by (seed, rank), the update number as counter.
+constexpr uint32_t kReplayPurpose = uint32_t(RngPurpose::user) + 1;
+
+// ------------------------------------------------------------- the replay
+
+// Compact transitions (map id, x, g, a, r, x', terminated) on the training
+// device, written a vector step (B rows) at a time into a ring of whole
+// steps; the maps the rows name are pinned in the env's map store while the
+// rows live.
+class Replay {
+ public:
+  Replay(int64_t capacity, int32_t B, torch::Device device) : m_B(B), m_steps(std::max<int64_t>(1, capacity / B)) {
+    const int64_t rows = m_steps * B;
+    auto f = torch::TensorOptions().dtype(torch::kFloat32).device(device);
+    map_id = torch::zeros({rows}, f.dtype(torch::kInt32));
+    x = torch::zeros({rows, 2}, f);
+    g = torch::zeros({rows, 2}, f);
+    a = torch::zeros({rows, 2}, f);
+    r = torch::zeros({rows}, f);
+    x2 = torch::zeros({rows, 2}, f);
+    term = torch::zeros({rows}, f);
+  }
+
+  int64_t size() const { return std::min(m_written, m_steps) * m_B; }
+  int64_t capacity_rows() const { return m_steps * m_B; }
+  // map id 4, x 8, g 8, a 8, r 4, x' 8, terminated 4 bytes a row
+  int64_t bytes() const { return capacity_rows() * 44; }
+
+  // One vector step's transitions; `ids` is map_id's host copy (for pins).
+  void add(BatchEnv& env, const torch::Tensor& ids_t, const torch::Tensor& x_t, const torch::Tensor& g_t,
+           const torch::Tensor& a_t, const torch::Tensor& r_t, const torch::Tensor& x2_t,
+           const torch::Tensor& term_t, const std::vector<int32_t>& ids) {
+    const int64_t slot = m_written % m_steps;
+    if (m_written >= m_steps) {
+      const std::vector<int32_t>& old = m_ids[size_t(slot)];
+      env.map_store().unpin(old.data(), int64_t(old.size()));
+    }
+    env.map_store().pin(ids.data(), int64_t(ids.size()));
+    if (m_ids.size() < size_t(m_steps)) m_ids.resize(size_t(m_steps));
+    m_ids[size_t(slot)] = ids;
+    const int64_t row = slot * m_B;
+    map_id.narrow(0, row, m_B).copy_(ids_t);
+    x.narrow(0, row, m_B).copy_(x_t);
+    g.narrow(0, row, m_B).copy_(g_t);
+    a.narrow(0, row, m_B).copy_(a_t);
+    r.narrow(0, row, m_B).copy_(r_t);
+    x2.narrow(0, row, m_B).copy_(x2_t);
+    term.narrow(0, row, m_B).copy_(term_t);
+    ++m_written;
+  }
+
+  void save(torch::serialize::OutputArchive& ar) const {
+    ar.write("map_id", map_id);
+    ar.write("x", x);
+    ar.write("g", g);
+    ar.write("a", a);
+    ar.write("r", r);
+    ar.write("x2", x2);
+    ar.write("term", term);
+    ar.write("written", torch::tensor(m_written, torch::kInt64));
+  }
+
+  // Restores the rows and pins their maps again (regenerated where needed).
+  void load(torch::serialize::InputArchive& ar, BatchEnv& env) {
+    for (auto [name, t] : {std::pair<const char*, torch::Tensor*>{"map_id", &map_id}, {"x", &x}, {"g", &g},
+                           {"a", &a}, {"r", &r}, {"x2", &x2}, {"term", &term}}) {
+      torch::Tensor v;
+      ar.read(name, v);
+      TORCH_CHECK(v.sizes() == t->sizes(), "replay ", name, ": saved shape ", v.sizes(), ", expected ", t->sizes());
+      t->copy_(v);
+    }
+    torch::Tensor w;
+    ar.read("written", w);
+    m_written = w.item<int64_t>();
+    const torch::Tensor host_ids = map_id.to(torch::kCPU).contiguous();
+    m_ids.assign(size_t(m_steps), {});
+    for (int64_t s = 0; s < std::min(m_written, m_steps); ++s) {
+      const int32_t* p = host_ids.data_ptr<int32_t>() + s * m_B;
+      m_ids[size_t(s)].assign(p, p + m_B);
+      env.pin_maps_regenerating(p, m_B);
+    }
+  }
+
+  torch::Tensor map_id, x, g, a, r, x2, term;
+
+ private:
+  int64_t m_B, m_steps, m_written = 0;
+  std::vector<std::vector<int32_t>> m_ids;  // per step slot: the pinned map ids
+};
+
+// Philox indices of update `update` over `size` rows.
+torch::Tensor sample_indices(uint64_t seed, int64_t update, int64_t batch, int64_t size) {
+  torch::Tensor idx = torch::empty({batch}, torch::kInt64);
+  int64_t* p = idx.data_ptr<int64_t>();
+  const RngStream rng{seed, 0};  // rank 0: one process (data-parallel ranks get their own key)
+  for (int64_t i = 0; i < batch; i += 4) {
+    const RngWords w = rng.draw(RngPurpose(kReplayPurpose), uint32_t(update), uint32_t(i / 4));
+    for (int64_t k = 0; k < 4 && i + k < batch; ++k) p[i + k] = int64_t(uniform_below(w.w[k], uint32_t(size)));
+  }
+  return idx;
+}
+
+// ------------------------------------------------------------- metrics
+
+const char* kMetricColumns =
+    "env_steps,wall_seconds,env_steps_per_s,updates_per_s,curriculum_mean,success_rate,collision_rate,"
+    "timeout_rate,episode_length,critic_loss,actor_loss,temperature_loss,alpha,entropy,q1,discount,"
+    "fresh_fraction,replay_bytes,updates";
+
+// Sums over one metrics interval (device tensors for the losses, so no update reads the host).
+struct Interval {
+  int64_t episodes = 0, successes = 0, collisions = 0, timeouts = 0, length_sum = 0;
+  int64_t updates = 0, env_steps = 0;
+  double seconds = 0;
+  torch::Tensor loss_sums;  // [7]: critic, actor, temperature, alpha, entropy, q1, discount
+  int64_t fresh_before = 0, resets_before = 0;
+};
+
+std::string json_of(const TrainConfig& c) {
+  nlohmann::json j;
+  j["encoder"] = encoder_kind_name(c.encoder);
+  j["size"] = model_size_name(c.size);
+  j["device"] = c.device;
+  j["seed"] = c.seed;
+  j["envs"] = c.envs;
+  j["regime"] = c.regime;
+  j["generators"] = c.generators;
+  j["budget"] = c.budget;
+  j["pool_size"] = c.pool_size;
+  j["refresh_steps"] = c.refresh_steps;
+  j["bounded_seeds"] = c.bounded_seeds;
+  j["t_max"] = c.t_max;
+  j["fixed_difficulty"] = c.fixed_difficulty;
+  j["no_sight_probability"] = c.no_sight_probability;
+  j["num_threads"] = c.num_threads;
+  j["steps"] = c.steps;
+  j["batch"] = c.batch;
+  j["updates_per_transition"] = c.updates_per_transition;
+  j["replay"] = c.replay;
+  j["warmup"] = c.warmup;
+  j["actor_lr"] = c.actor_lr;
+  j["critic_lr"] = c.critic_lr;
+  j["alpha_lr"] = c.alpha_lr;
+  j["initial_alpha"] = c.initial_alpha;
+  j["target_entropy"] = c.target_entropy;
+  j["tau"] = c.tau;
+  j["discount_start"] = c.discount_start;
+  j["discount_end"] = c.discount_end;
+  j["out"] = c.out;
+  j["log_every"] = c.log_every;
+  j["checkpoint_every"] = c.checkpoint_every;
+  j["keep_checkpoints"] = c.keep_checkpoints;
+  j["progress"] = c.progress;
+  j["zero_triangle_features"] = c.zero_triangle_features;
+  return j.dump(2);
+}
+
+std::vector<uint8_t> bytes_of(const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); }
+
+std::string archive_bytes(torch::serialize::OutputArchive& ar) {
+  std::ostringstream out;
+  ar.save_to(out);
+  return out.str();
+}
+
+void load_archive(torch::serialize::InputArchive& ar, const std::vector<uint8_t>& bytes, torch::Device device) {
+  std::istringstream in(std::string(bytes.begin(), bytes.end()));
+  ar.load_from(in, device);
+}
+
+// ------------------------------------------------------------- the run
+
+class Run {
+ public:
+  explicit Run(const TrainConfig& config)
+      : m_config(config),
+        m_device(config.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU)),
+        m_model(model_config(config.size)) {
+    if (config.num_threads > 0) at::set_num_threads(config.num_threads);
+    torch::manual_seed(config.seed);
+    m_env = make_batch_env(env_config_of(config));
+    SacConfig sac;
+    sac.actor_lr = config.actor_lr;
+    sac.critic_lr = config.critic_lr;
+    sac.alpha_lr = config.alpha_lr;
+    sac.initial_alpha = config.initial_alpha;
+    sac.target_entropy = config.target_entropy;
+    sac.tau = config.tau;
+    sac.seed = config.seed;
+    m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac, m_device);
+    m_replay = std::make_unique<Replay>(config.replay, config.envs, m_device);
+    m_action_generator = at::make_generator<at::CPUGeneratorImpl>(config.seed ^ 0x9e3779b97f4a7c15ull);
+    m_tensors = as_tensors(*m_env);
+    const int64_t B = config.envs;
+    m_episode_length = torch::zeros({B}, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
+    m_first_bad_update = torch::full({}, -1, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
+    m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
+    // rebuilt batches: two sets of observation tensors of `batch` rows
+    for (const BufferView& v : observation_layout(m_env->config(), config.batch)) {
+      auto options = torch::TensorOptions().device(m_device).dtype(v.dtype == DType::uint8 ? torch::kUInt8
+                                                                                          : torch::kFloat32);
+      m_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
+      m_next_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
+    }
+    m_env->reserve_states(config.batch);
+  }
+
+  const TrainConfig& config() const { return m_config; }
+
+  void start_folder() {
+    check_writable_folder(m_config.out);
+    fs::create_directories(fs::path(m_config.out) / "checkpoints");
+    write_file_atomically((fs::path(m_config.out) / "config.json").string(), json_of(m_config) + "\n");
+    write_file_atomically(metrics_path(), std::string(kMetricColumns) + "\n");
+    write_file_atomically((fs::path(m_config.out) / "model.txt").string(),
+                          format_parameter_report(parameter_report(m_config.encoder, m_model)));
+  }
+
+  // Continues from a checkpoint folder.
+  void restore(const std::string& checkpoint) {
+    const CheckpointBlobs blobs = read_checkpoint(checkpoint);
+    for (const char* name : {"env", "agent", "replay", "trainer"}) {
+      if (!blobs.count(name)) throw Error("checkpoint " + checkpoint + " has no " + name + " part");
+    }
+    m_env->restore_state(parse_env_state(blobs.at("env")));
+    m_tensors = as_tensors(*m_env);
+    {
+      torch::serialize::InputArchive ar;
+      load_archive(ar, blobs.at("agent"), m_device);
+      m_agent->load(ar);
+    }
+    {
+      torch::serialize::InputArchive ar;
+      load_archive(ar, blobs.at("replay"), m_device);
+      m_replay->load(ar, *m_env);
+    }
+    torch::serialize::InputArchive ar;
+    load_archive(ar, blobs.at("trainer"), torch::kCPU);
+    auto scalar = [&](const char* name) {
+      torch::Tensor t;
+      ar.read(name, t);
+      return t;
+    };
+    m_env_steps = scalar("env_steps").item<int64_t>();
+    m_updates = scalar("updates").item<int64_t>();
+    m_carried = scalar("carried").item<double>();
+    m_wall_before = scalar("wall_seconds").item<double>();
+    m_action_generator.set_state(scalar("action_generator"));
+    m_episode_length.copy_(scalar("episode_length"));
+    m_first_bad_update.copy_(scalar("first_bad_update"));
+    const torch::Tensor counts = scalar("interval_counts");
+    const int64_t* c = counts.data_ptr<int64_t>();
+    m_interval.episodes = c[0];
+    m_interval.successes = c[1];
+    m_interval.collisions = c[2];
+    m_interval.timeouts = c[3];
+    m_interval.length_sum = c[4];
+    m_interval.updates = c[5];
+    m_interval.env_steps = c[6];
+    m_interval.fresh_before = c[7];
+    m_interval.resets_before = c[8];
+    m_interval.seconds = scalar("interval_seconds").item<double>();
+    m_interval.loss_sums.copy_(scalar("interval_losses"));
+    const torch::Tensor ids = scalar("map_ids_used");
+    m_map_ids_used.clear();
+    for (int64_t i = 0; i < ids.numel(); ++i) m_map_ids_used.insert(ids.data_ptr<int32_t>()[i]);
+    // metrics rows past the checkpoint are logged again
+    std::ifstream in(metrics_path());
+    std::string line, kept;
+    std::getline(in, line);
+    kept = line + "\n";
+    while (std::getline(in, line)) {
+      if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= m_env_steps) kept += line + "\n";
+    }
+    write_file_atomically(metrics_path(), kept);
+  }
+
+  TrainResult run_to(int64_t total_steps) {
+    const double t0 = now_seconds();
+    m_segment_start = t0;
+    const int64_t B = m_config.envs;
+    while (m_env_steps < total_steps) {
+      vector_step();
+      m_env_steps += B;
+      m_interval.env_steps += B;
+      updates_after_step();
+      const bool log_due = m_env_steps / m_config.log_every != (m_env_steps - B) / m_config.log_every;
+      const bool ckpt_due =
+          m_env_steps / m_config.checkpoint_every != (m_env_steps - B) / m_config.checkpoint_every;
+      const bool last = m_env_steps >= total_steps;
+      if (log_due || ckpt_due || last) check_finite();
+      if (log_due || last) log_row();
+      if (ckpt_due || last) write_checkpoint_now();
+      if (m_config.progress) progress(total_steps);
+    }
+    if (m_config.progress) std::cerr << "\n";
+    TrainResult r;
+    r.env_steps = m_env_steps;
+    r.updates = m_updates;
+    r.wall_seconds = m_wall_before + (now_seconds() - t0);
+    r.curriculum_mean = m_env->curriculum().mean;
+    r.success_rate = m_last_success_rate;
+    r.last_checkpoint = m_last_checkpoint;
+    return r;
+  }
+
+ private:
+  std::string metrics_path() const { return (fs::path(m_config.out) / "metrics.csv").string(); }
+
+  ObsBatch control(ObsBatch obs) const {
+    if (!m_config.zero_triangle_features) return obs;
+    if (obs.E.defined()) obs.E = torch::zeros_like(obs.E);
+    if (obs.T.defined()) obs.T = torch::zeros_like(obs.T);
+    if (obs.global.defined()) obs.global = torch::zeros_like(obs.global);
+    if (obs.local.defined()) obs.local = torch::zeros_like(obs.local);
+    return obs;
+  }
+
+  double discount() const {
+    const double f = std::min(1.0, double(m_env_steps) / double(std::max<int64_t>(1, m_config.steps)));
+    return m_config.discount_start + (m_config.discount_end - m_config.discount_start) * f;
+  }
+
+  void vector_step() {
+    const int64_t B = m_config.envs;
+    torch::Tensor actions;
+    if (m_env_steps < m_config.warmup) {
+      actions = (torch::rand({B, 2}, m_action_generator, torch::kFloat32) * 2 - 1).to(m_device);
+    } else {
+      actions = m_agent->act(control(obs_batch_from(m_tensors)), /*deterministic=*/false).contiguous();
+    }
+    const torch::Tensor ids = m_tensors["state/map_id"].clone();
+    const torch::Tensor x = m_tensors["state/position"].clone();
+    const torch::Tensor g = m_tensors["state/goal"].clone();
+    step_with(*m_env, actions);
+    const torch::Tensor outcome = m_tensors["outcome"].to(torch::kInt64);
+    const torch::Tensor done = outcome != 0;
+    const torch::Tensor x2 = torch::where(done.unsqueeze(1), m_tensors["final/position"], m_tensors["state/position"]);
+    const torch::Tensor term = m_tensors["terminated"].to(torch::kFloat32);
+    const torch::Tensor host_ids_t = ids.to(torch::kCPU);
+    std::vector<int32_t> host_ids(host_ids_t.data_ptr<int32_t>(), host_ids_t.data_ptr<int32_t>() + B);
+    m_map_ids_used.insert(host_ids.begin(), host_ids.end());
+    m_replay->add(*m_env, ids, x, g, actions, m_tensors["reward"], x2, term, host_ids);
+    // episode statistics (outcome: 1 success, 2 collision, 3 timeout)
+    m_episode_length += 1;
+    const torch::Tensor counts = torch::stack({done.sum(), (outcome == 1).sum(), (outcome == 2).sum(),
+                                               (outcome == 3).sum(), (m_episode_length * done).sum()})
+                                     .to(torch::kCPU);
+    const int64_t* c = counts.data_ptr<int64_t>();
+    m_interval.episodes += c[0];
+    m_interval.successes += c[1];
+    m_interval.collisions += c[2];
+    m_interval.timeouts += c[3];
+    m_interval.length_sum += c[4];
+    m_episode_length.masked_fill_(done, 0);
+  }
+
+  void updates_after_step() {
+    if (m_replay->size() < std::max(m_config.warmup, m_config.batch) || m_env_steps < m_config.warmup) return;
+    m_carried += m_config.updates_per_transition * double(m_config.envs);
+    const int64_t n = int64_t(std::floor(m_carried));
+    m_carried -= double(n);
+    for (int64_t k = 0; k < n; ++k) update_once();
+  }
+
+  void update_once() {
+    const torch::Tensor idx = sample_indices(m_config.seed, m_updates, m_config.batch, m_replay->size()).to(m_device);
+    const torch::Tensor ids = m_replay->map_id.index_select(0, idx).contiguous();
+    const torch::Tensor x = m_replay->x.index_select(0, idx).contiguous();
+    const torch::Tensor g = m_replay->g.index_select(0, idx).contiguous();
+    const torch::Tensor term = m_replay->term.index_select(0, idx);
+    // a terminated transition's x' is not bootstrapped from; one exactly at
+    // its goal has no ego frame, so it is observed from x instead
+    torch::Tensor x2 = m_replay->x2.index_select(0, idx);
+    x2 = torch::where((x2 == g).all(1, true), x, x2).contiguous();
+    observe_states_with(*m_env, ids, x, g, &m_obs_out);
+    observe_states_with(*m_env, ids, x2, g, &m_next_obs_out);
+    Batch batch;
+    batch.obs = control(obs_from(m_obs_out));
+    batch.next_obs = control(obs_from(m_next_obs_out));
+    batch.action = m_replay->a.index_select(0, idx);
+    batch.reward = m_replay->r.index_select(0, idx);
+    batch.terminated = term;
+    batch.discount = discount();
+    const UpdateStats s = m_agent->update(batch);
+    const torch::Tensor row = torch::stack({s.critic_loss, s.actor_loss, s.temperature_loss, s.alpha, s.entropy, s.q1,
+                                            torch::full({}, batch.discount, s.q1.options())})
+                                  .to(torch::kFloat64);
+    m_interval.loss_sums += row;
+    const torch::Tensor finite = torch::isfinite(row.narrow(0, 0, 6)).all();
+    m_first_bad_update = torch::where((m_first_bad_update < 0) & finite.logical_not(),
+                                      torch::full({}, m_updates, m_first_bad_update.options()), m_first_bad_update);
+    ++m_updates;
+    ++m_interval.updates;
+  }
+
+  static ObsBatch obs_from(const std::map<std::string, torch::Tensor>& out) {
+    std::map<std::string, torch::Tensor> named;
+    for (const auto& [k, v] : out) named["obs/" + k] = v;
+    return obs_batch_from(named);
+  }
+
+  // Stops the run on a non-finite loss or parameter, keeping the last good checkpoint.
+  void check_finite() {
+    const int64_t bad = m_first_bad_update.item<int64_t>();
+    if (bad >= 0) {
+      throw Error("training diverged: a loss was not finite at update " + std::to_string(bad) +
+                  " (before environment step " + std::to_string(m_env_steps) +
+                  "); the last good checkpoint is " + (m_last_checkpoint.empty() ? "none" : m_last_checkpoint));
+    }
+    for (auto* module : {static_cast<torch::nn::Module*>(m_agent->actor().get()),
+                         static_cast<torch::nn::Module*>(m_agent->critic().get())}) {
+      for (const auto& p : module->named_parameters()) {
+        if (!torch::isfinite(p.value()).all().item<bool>()) {
+          throw Error("training diverged: parameter " + p.key() + " is not finite at environment step " +
+                      std::to_string(m_env_steps) + "; the last good checkpoint is " +
+                      (m_last_checkpoint.empty() ? "none" : m_last_checkpoint));
+        }
+      }
+    }
+  }
+
+  void log_row() {
+    const EnvStats st = m_env->stats();
+    const double seconds = now_seconds() - m_segment_start + m_interval.seconds;
+    const torch::Tensor sums = m_interval.loss_sums.to(torch::kCPU);
+    const double* l = sums.data_ptr<double>();
+    const double u = double(std::max<int64_t>(1, m_interval.updates));
+    const double e = double(std::max<int64_t>(1, m_interval.episodes));
+    const int64_t resets = st.resets - m_interval.resets_before;
+    const double fresh = resets > 0 ? double(st.fresh_resets - m_interval.fresh_before) / double(resets) : 0.0;
+    auto nan_if_none = [&](double v) { return m_interval.updates ? v : NAN; };
+    m_last_success_rate = double(m_interval.successes) / e;
+    char row[1024];
+    std::snprintf(row, sizeof row,
+                  "%lld,%.3f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%lld,%lld\n",
+                  (long long)m_env_steps, m_wall_before + (now_seconds() - m_run_start),
+                  double(m_interval.env_steps) / std::max(seconds, 1e-9), double(m_interval.updates) / std::max(seconds, 1e-9),
+                  double(m_env->curriculum().mean), m_last_success_rate, double(m_interval.collisions) / e,
+                  double(m_interval.timeouts) / e, double(m_interval.length_sum) / e, nan_if_none(l[0] / u),
+                  nan_if_none(l[1] / u), nan_if_none(l[2] / u), nan_if_none(l[3] / u), nan_if_none(l[4] / u),
+                  nan_if_none(l[5] / u), discount(), fresh, (long long)m_replay->bytes(), (long long)m_updates);
+    std::ofstream(metrics_path(), std::ios::app) << row;
+    m_interval = Interval{};
+    m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
+    m_interval.fresh_before = st.fresh_resets;
+    m_interval.resets_before = st.resets;
+    m_segment_start = now_seconds();
+    draw_curves();
+  }
+
+  void draw_curves() {
+    std::ifstream in(metrics_path());
+    std::string line;
+    std::getline(in, line);
+    PlotSeries curriculum{"curriculum mean", {}, {}, {31, 119, 180}};
+    PlotSeries success{"training success rate", {}, {}, {214, 39, 40}};
+    while (std::getline(in, line)) {
+      std::vector<double> v;
+      std::stringstream s(line);
+      for (std::string cell; std::getline(s, cell, ',');) v.push_back(cell.empty() ? NAN : std::strtod(cell.c_str(), nullptr));
+      if (v.size() < 6) continue;
+      curriculum.x.push_back(v[0]);
+      curriculum.y.push_back(v[4]);
+      success.x.push_back(v[0]);
+      success.y.push_back(v[5]);
+    }
+    LinePlot plot;
+    plot.title = encoder_kind_name(m_config.encoder) + " (" + model_size_name(m_config.size) + "), seed " +
+                 std::to_string(m_config.seed);
+    plot.x_label = "environment steps";
+    plot.y_label = "rate / level";
+    plot.series = {curriculum, success};
+    write_png(render_line_plot(plot), (fs::path(m_config.out) / "curves.png").string());
+  }
+
+  void write_checkpoint_now() {
+    CheckpointBlobs blobs;
+    blobs["env"] = serialize_env_state(m_env->save_state());
+    {
+      torch::serialize::OutputArchive ar;
+      m_agent->save(ar);
+      blobs["agent"] = bytes_of(archive_bytes(ar));
+    }
+    {
+      torch::serialize::OutputArchive ar;
+      m_replay->save(ar);
+      blobs["replay"] = bytes_of(archive_bytes(ar));
+    }
+    torch::serialize::OutputArchive ar;
+    ar.write("env_steps", torch::tensor(m_env_steps, torch::kInt64));
+    ar.write("updates", torch::tensor(m_updates, torch::kInt64));
+    ar.write("carried", torch::tensor(m_carried, torch::kFloat64));
+    ar.write("wall_seconds", torch::tensor(m_wall_before + (now_seconds() - m_run_start), torch::kFloat64));
+    ar.write("action_generator", m_action_generator.get_state());
+    ar.write("episode_length", m_episode_length.to(torch::kCPU));
+    ar.write("first_bad_update", m_first_bad_update.to(torch::kCPU));
+    ar.write("interval_counts",
+             torch::tensor(std::vector<int64_t>{m_interval.episodes, m_interval.successes, m_interval.collisions,
+                                                m_interval.timeouts, m_interval.length_sum, m_interval.updates,
+                                                m_interval.env_steps, m_interval.fresh_before,
+                                                m_interval.resets_before},
+                           torch::kInt64));
+    ar.write("interval_seconds", torch::tensor(m_interval.seconds + (now_seconds() - m_segment_start), torch::kFloat64));
+    ar.write("interval_losses", m_interval.loss_sums.to(torch::kCPU));
+    std::vector<int32_t> used(m_map_ids_used.begin(), m_map_ids_used.end());
+    ar.write("map_ids_used", torch::tensor(used, torch::kInt32));
+    blobs["trainer"] = bytes_of(archive_bytes(ar));
+    char name[64];
+    std::snprintf(name, sizeof name, "step-%012lld", (long long)m_env_steps);
+    const std::string dir = (fs::path(m_config.out) / "checkpoints" / name).string();
+    write_checkpoint(dir, blobs);
+    prune_checkpoints((fs::path(m_config.out) / "checkpoints").string(), m_config.keep_checkpoints);
+    m_last_checkpoint = dir;
+    // the map ids the run used (ID-Seen evaluation of an unbounded run)
+    nlohmann::json ids = used;
+    write_file_atomically((fs::path(m_config.out) / "map_ids.json").string(), ids.dump() + "\n");
+  }
+
+  void progress(int64_t total) {
+    const double elapsed = now_seconds() - m_run_start;
+    const double rate = double(m_env_steps - m_steps_at_start) / std::max(elapsed, 1e-9);
+    const double eta = rate > 0 ? double(total - m_env_steps) / rate : 0;
+    std::fprintf(stderr, "\r[%lld/%lld] %.0f env-steps/s, ETA %.0f s, curriculum %.3f, success %.3f   ",
+                 (long long)m_env_steps, (long long)total, rate, eta, double(m_env->curriculum().mean),
+                 m_last_success_rate);
+  }
+
+  TrainConfig m_config;
+  torch::Device m_device;
+  ModelConfig m_model;
+  std::unique_ptr<BatchEnv> m_env;
+  std::unique_ptr<SacAgent> m_agent;
+  std::unique_ptr<Replay> m_replay;
+  at::Generator m_action_generator;
+  std::map<std::string, torch::Tensor> m_tensors, m_obs_out, m_next_obs_out;
+  torch::Tensor m_episode_length, m_first_bad_update;
+  Interval m_interval;
+  std::set<int32_t> m_map_ids_used;
+  int64_t m_env_steps = 0, m_updates = 0;
+  double m_carried = 0, m_wall_before = 0, m_last_success_rate = 0;
+  double m_run_start = now_seconds(), m_segment_start = now_seconds();
+  int64_t m_steps_at_start = 0;
+  std::string m_last_checkpoint;
+
+ public:
+  void mark_start() {
+    m_run_start = now_seconds();
+    m_segment_start = m_run_start;
+    m_steps_at_start = m_env_steps;
+  }
+};
+
+}  // namespace
+
+TrainConfig small_train_config(TrainConfig c) {
+  c.size = ModelSize::small;
+  c.batch = 32;
+  c.replay = 20000;
+  c.warmup = 1000;
+  return c;
+}
+
+EnvConfig env_config_of(const TrainConfig& t) {
+  const ModelConfig m = model_config(t.size);
+  EnvConfig c;
+  c.num_envs = t.envs;
+  c.seed = t.seed;
+  c.backend = t.device == "cuda" ? Backend::cuda : Backend::cpu;
+  c.num_threads = t.num_threads;
+  const std::string kind = observation_kind_of(t.encoder);
+  c.obs = kind == "hex" ? ObsKind::hex : kind == "tris" ? ObsKind::tris : ObsKind::raster;
+  c.hex.M = int32_t(m.M);
+  c.hex.K_cell = int32_t(m.K_cell);
+  c.tris.n_max = int32_t(m.N_max);
+  c.raster.G = int32_t(m.G);
+  c.raster.P = int32_t(m.P);
+  c.generators = t.generators;
+  c.budget = parse_budget(t.budget);
+  c.regime = t.regime == "bounded" ? Regime::bounded : Regime::unbounded;
+  c.pool_size = t.pool_size;
+  c.refresh_steps = t.refresh_steps;
+  c.bounded_seeds = t.bounded_seeds;
+  c.task.t_max = t.t_max;
+  c.reset.fixed_difficulty = t.fixed_difficulty;
+  c.reset.no_sight_probability = t.no_sight_probability;
+  return c;
+}
+
+void validate(const TrainConfig& c) {
+  auto reject = [](const std::string& what) { throw Error("invalid training setting: " + what); };
+  if (c.device != "cpu" && c.device != "cuda") reject("device = \"" + c.device + "\" (expected cpu or cuda)");
+  if (c.device == "cuda" && !torch::cuda::is_available()) {
+    reject("device = cuda, but LibTorch sees no CUDA device (or was built without CUDA)");
+  }
+  if (c.regime != "bounded" && c.regime != "unbounded") reject("regime = \"" + c.regime + "\"");
+  if (c.steps < 1) reject("steps = " + std::to_string(c.steps) + " must be >= 1");
+  if (c.envs < 1) reject("envs = " + std::to_string(c.envs) + " must be >= 1");
+  if (c.batch < 1) reject("batch = " + std::to_string(c.batch) + " must be >= 1");
+  if (c.replay < c.envs) reject("replay = " + std::to_string(c.replay) + " must hold at least one step of envs");
+  if (c.warmup < 0) reject("warmup = " + std::to_string(c.warmup) + " must be >= 0");
+  if (!(c.updates_per_transition > 0 && std::isfinite(c.updates_per_transition))) {
+    reject("updates_per_transition must be a finite number > 0");
+  }
+  for (double v : {c.actor_lr, c.critic_lr, c.alpha_lr, c.initial_alpha, c.tau}) {
+    if (!(v > 0 && std::isfinite(v))) reject("learning rates, initial_alpha and tau must be finite numbers > 0");
+  }
+  if (!(c.discount_start > 0 && c.discount_start < 1 && c.discount_end > 0 && c.discount_end < 1)) {
+    reject("discounts must lie in (0, 1)");
+  }
+  if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
+  if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
+  if (c.out.empty()) reject("out (the run folder) is empty");
+  learn::validate(model_config(c.size));
+  validate_config(env_config_of(c));
+}
+
+std::string train_config_json(const TrainConfig& c) { return json_of(c); }
+
+TrainConfig train_config_from_json(const std::string& text, TrainConfig c) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const std::exception& e) {
+    throw Error(std::string("training configuration: not valid JSON (") + e.what() + ")");
+  }
+  if (!j.is_object()) throw Error("training configuration: expected a JSON object");
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string& k = it.key();
+    const nlohmann::json& v = it.value();
+    try {
+      if (k == "encoder") c.encoder = parse_encoder_kind(v.get<std::string>());
+      else if (k == "size") c.size = parse_model_size(v.get<std::string>());
+      else if (k == "device") c.device = v.get<std::string>();
+      else if (k == "seed") c.seed = v.get<uint64_t>();
+      else if (k == "envs") c.envs = v.get<int32_t>();
+      else if (k == "regime") c.regime = v.get<std::string>();
+      else if (k == "generators") c.generators = v.get<std::vector<std::string>>();
+      else if (k == "budget") c.budget = v.get<std::string>();
+      else if (k == "pool_size") c.pool_size = v.get<int32_t>();
+      else if (k == "refresh_steps") c.refresh_steps = v.get<int32_t>();
+      else if (k == "bounded_seeds") c.bounded_seeds = v.get<int32_t>();
+      else if (k == "t_max") c.t_max = v.get<int32_t>();
+      else if (k == "fixed_difficulty") c.fixed_difficulty = v.get<float>();
+      else if (k == "no_sight_probability") c.no_sight_probability = v.get<float>();
+      else if (k == "num_threads") c.num_threads = v.get<int32_t>();
+      else if (k == "steps") c.steps = v.get<int64_t>();
+      else if (k == "batch") c.batch = v.get<int64_t>();
+      else if (k == "updates_per_transition") c.updates_per_transition = v.get<double>();
+      else if (k == "replay") c.replay = v.get<int64_t>();
+      else if (k == "warmup") c.warmup = v.get<int64_t>();
+      else if (k == "actor_lr") c.actor_lr = v.get<double>();
+      else if (k == "critic_lr") c.critic_lr = v.get<double>();
+      else if (k == "alpha_lr") c.alpha_lr = v.get<double>();
+      else if (k == "initial_alpha") c.initial_alpha = v.get<double>();
+      else if (k == "target_entropy") c.target_entropy = v.get<double>();
+      else if (k == "tau") c.tau = v.get<double>();
+      else if (k == "discount_start") c.discount_start = v.get<double>();
+      else if (k == "discount_end") c.discount_end = v.get<double>();
+      else if (k == "out") c.out = v.get<std::string>();
+      else if (k == "log_every") c.log_every = v.get<int64_t>();
+      else if (k == "checkpoint_every") c.checkpoint_every = v.get<int64_t>();
+      else if (k == "keep_checkpoints") c.keep_checkpoints = v.get<int32_t>();
+      else if (k == "progress") c.progress = v.get<bool>();
+      else if (k == "zero_triangle_features") c.zero_triangle_features = v.get<bool>();
+      else throw Error("training configuration: unknown setting \"" + k + "\"");
+    } catch (const nlohmann::json::exception& e) {
+      throw Error("training configuration: \"" + k + "\" = " + v.dump() + " has the wrong type (" + e.what() + ")");
+    } catch (const std::invalid_argument& e) {
+      throw Error("training configuration: \"" + k + "\": " + e.what());
+    }
+  }
+  return c;
+}
+
+TrainResult train(const TrainConfig& config) {
+  validate(config);
+  if (!list_checkpoints((fs::path(config.out) / "checkpoints").string()).empty()) {
+    throw Error("output folder " + config.out + " holds a run already: resume it with --resume, or choose another");
+  }
+  Run run(config);
+  run.start_folder();
+  run.mark_start();
+  return run.run_to(config.steps);
+}
+
+TrainResult resume(const std::string& run_dir, int64_t steps) {
+  std::ifstream in((fs::path(run_dir) / "config.json").string());
+  if (!in) throw Error("resume: " + run_dir + " has no config.json (not a run folder)");
+  std::stringstream text;
+  text << in.rdbuf();
+  TrainConfig config = train_config_from_json(text.str());
+  config.out = run_dir;
+  if (steps > 0) config.steps = steps;
+  validate(config);
+  check_writable_folder(run_dir);
+  const std::vector<std::string> checkpoints = list_checkpoints((fs::path(run_dir) / "checkpoints").string());
+  if (checkpoints.empty()) throw Error("resume: " + run_dir + " has no complete checkpoint");
+  // the newest checkpoint that reads back whole
+  std::string failures;
+  for (auto it = checkpoints.rbegin(); it != checkpoints.rend(); ++it) {
+    try {
+      read_checkpoint(*it);
+    } catch (const Error& e) {
+      failures += std::string("\n  ") + e.what();
+      continue;
+    }
+    Run run(config);
+    run.restore(*it);
+    write_file_atomically((fs::path(run_dir) / "config.json").string(), train_config_json(config) + "\n");
+    run.mark_start();
+    return run.run_to(config.steps);
+  }
+  throw Error("resume: no checkpoint of " + run_dir + " reads back whole:" + failures);
+}
+
+}  // namespace hexnav::learn

@@ -1,0 +1,87 @@
+#pragma once
+// The training loop of DESIGN section 5 (`hexnav train`): B environments
+// stepped by the simulator, compact transitions in a replay on the training
+// device (their maps pinned in the env's map store), sampled batches whose
+// observations the env rebuilds (observe_states), SAC updates at a replay
+// ratio that holds at any B, the curriculum driving the resets, metrics,
+// curves and checkpoints that resume the run exactly.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "env/config.h"
+#include "learn/model_config.h"
+
+namespace hexnav::learn {
+
+// Every setting of a run; defaults are Table 4 and DESIGN section 5.
+struct TrainConfig {
+  EncoderKind encoder = EncoderKind::hex_pma;
+  ModelSize size = ModelSize::paper;
+  std::string device = "cpu";   // "cpu" or "cuda"
+  uint64_t seed = 0;            // training seed: network initialisation, env streams, replay sampling
+
+  // environment
+  int32_t envs = 64;            // B
+  std::string regime = "unbounded";
+  std::vector<std::string> generators = {"forest", "ruins"};
+  std::string budget = "complex";
+  int32_t pool_size = 4096;     // unbounded
+  int32_t refresh_steps = 64;   // unbounded
+  int32_t bounded_seeds = 1000; // bounded
+  int32_t t_max = 256;
+  float fixed_difficulty = -1;  // < 0: the curriculum
+  float no_sight_probability = 0.5f;  // the reset sampler's line-of-sight coin, times t
+  int32_t num_threads = 0;      // CPU backend threads, 0 = all cores
+
+  // SAC (Table 4)
+  int64_t steps = 2000000;             // environment steps (transitions) in all
+  int64_t batch = 64;                  // transitions per update
+  double updates_per_transition = 1.0; // replay ratio = batch * this
+  int64_t replay = 200000;             // transitions held
+  int64_t warmup = 10000;              // transitions of uniform actions before the first update
+  double actor_lr = 2e-4, critic_lr = 2e-4, alpha_lr = 2e-4;
+  double initial_alpha = 1e-4, target_entropy = 0.03, tau = 0.005;
+  double discount_start = 0.975, discount_end = 0.99;  // linear over `steps`, applied at update time
+
+  // run folder
+  std::string out;                // the run folder
+  int64_t log_every = 10000;      // environment steps between metrics rows
+  int64_t checkpoint_every = 100000;
+  int32_t keep_checkpoints = 3;
+  bool progress = true;           // a progress line on stderr
+  bool zero_triangle_features = false;  // control runs: the encoders see no geometry
+};
+
+// The `small` size's budgets (DESIGN section 5): batch 32, replay 20k,
+// warm-up 1k, and the observation dimensions of model_config(small).
+TrainConfig small_train_config(TrainConfig base);
+
+// The environment configuration of a run (its observation kind and sizes
+// follow the encoder and model size).
+EnvConfig env_config_of(const TrainConfig& config);
+
+// Checks every setting; throws hexnav::Error naming the first bad one.
+void validate(const TrainConfig& config);
+
+// JSON of a configuration, and back (unknown keys are an error naming them).
+std::string train_config_json(const TrainConfig& config);
+TrainConfig train_config_from_json(const std::string& json, TrainConfig base = {});
+
+// What a finished run reports.
+struct TrainResult {
+  int64_t env_steps = 0;
+  int64_t updates = 0;
+  double wall_seconds = 0;
+  double curriculum_mean = 0;
+  double success_rate = 0;   // over the episodes of the last metrics interval
+  std::string last_checkpoint;
+};
+
+// Trains from scratch into config.out (which must not hold a run yet).
+TrainResult train(const TrainConfig& config);
+// Continues the run in `run_dir` from its newest complete checkpoint, to
+// `steps` environment steps in all (0: the configured number).
+TrainResult resume(const std::string& run_dir, int64_t steps = 0);
+
+}  // namespace hexnav::learn

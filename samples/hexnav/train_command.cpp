@@ -1,0 +1,157 @@
+#include "train_command.h"
+
+#include <torch/cuda.h>
+
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "core/error.h"
+#include "env/batch_env.h"
+#include "learn/parameter_report.h"
+#include "learn/trainer.h"
+
+namespace hexnav::cli {
+namespace {
+
+struct TrainOptions {
+  learn::TrainConfig config;
+  std::string encoder = "hex-pma", size = "paper", device, config_file, resume, generators = "forest,ruins";
+  bool dry_run = false, no_progress = false;
+};
+
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+int run_train(CLI::App* cmd, TrainOptions& o) {
+  if (!o.resume.empty()) {
+    const int64_t steps = cmd->count("--steps") ? o.config.steps : 0;
+    const learn::TrainResult r = learn::resume(o.resume, steps);
+    std::cout << "resumed " << o.resume << " to " << r.env_steps << " environment steps (" << r.updates
+              << " updates, " << r.wall_seconds << " s in all); curriculum mean " << r.curriculum_mean
+              << ", success " << r.success_rate << "; curves in " << o.resume << "/curves.png\n";
+    return kExitOk;
+  }
+  // defaults, then the size's budgets, then the file, then the flags given
+  learn::TrainConfig given = o.config;
+  learn::TrainConfig c;
+  c.size = learn::parse_model_size(o.size);
+  if (c.size == learn::ModelSize::small) c = learn::small_train_config(c);
+  if (!o.config_file.empty()) {
+    std::ifstream in(o.config_file);
+    if (!in) throw Error("--config " + o.config_file + ": cannot read it");
+    std::stringstream text;
+    text << in.rdbuf();
+    c = learn::train_config_from_json(text.str(), c);
+  }
+  c.encoder = learn::parse_encoder_kind(o.encoder);
+  c.device = !o.device.empty() ? o.device : (torch::cuda::is_available() ? "cuda" : "cpu");
+  c.generators = split_commas(o.generators);
+#define HEXNAV_TAKE(flag, field) \
+  if (cmd->count(flag)) c.field = given.field;
+  HEXNAV_TAKE("--steps", steps)
+  HEXNAV_TAKE("--envs", envs)
+  HEXNAV_TAKE("--seed", seed)
+  HEXNAV_TAKE("--out", out)
+  HEXNAV_TAKE("--regime", regime)
+  HEXNAV_TAKE("--budget", budget)
+  HEXNAV_TAKE("--pool-size", pool_size)
+  HEXNAV_TAKE("--refresh-steps", refresh_steps)
+  HEXNAV_TAKE("--bounded-seeds", bounded_seeds)
+  HEXNAV_TAKE("--t-max", t_max)
+  HEXNAV_TAKE("--fixed-difficulty", fixed_difficulty)
+  HEXNAV_TAKE("--no-sight-probability", no_sight_probability)
+  HEXNAV_TAKE("--threads", num_threads)
+  HEXNAV_TAKE("--batch", batch)
+  HEXNAV_TAKE("--updates-per-transition", updates_per_transition)
+  HEXNAV_TAKE("--replay", replay)
+  HEXNAV_TAKE("--warmup", warmup)
+  HEXNAV_TAKE("--actor-lr", actor_lr)
+  HEXNAV_TAKE("--critic-lr", critic_lr)
+  HEXNAV_TAKE("--alpha-lr", alpha_lr)
+  HEXNAV_TAKE("--tau", tau)
+  HEXNAV_TAKE("--target-entropy", target_entropy)
+  HEXNAV_TAKE("--log-every", log_every)
+  HEXNAV_TAKE("--checkpoint-every", checkpoint_every)
+  HEXNAV_TAKE("--keep-checkpoints", keep_checkpoints)
+  HEXNAV_TAKE("--zero-triangle-features", zero_triangle_features)
+#undef HEXNAV_TAKE
+  c.progress = !o.no_progress;
+  if (o.dry_run) {
+    if (c.out.empty()) c.out = "(dry run)";
+    learn::validate(c);
+    const learn::ParameterReport r = learn::parameter_report(c.encoder, learn::model_config(c.size));
+    std::cout << learn::format_parameter_report(r) << "\n" << learn::train_config_json(c) << "\n";
+    return kExitOk;
+  }
+  const learn::TrainResult r = learn::train(c);
+  std::cout << "trained " << learn::encoder_kind_name(c.encoder) << " for " << r.env_steps << " environment steps ("
+            << r.updates << " updates) in " << r.wall_seconds << " s; curriculum mean " << r.curriculum_mean
+            << ", success " << r.success_rate << "; run folder " << c.out << " (metrics.csv, curves.png, checkpoints/)\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void add_train_command(CLI::App& app, Action* action) {
+  auto o = std::make_shared<TrainOptions>();
+  learn::TrainConfig& c = o->config;
+  CLI::App* cmd = app.add_subcommand("train", "Train a SAC agent on the simulator (DESIGN section 5), or resume a run");
+  cmd->add_option("--encoder", o->encoder, "hex-pma, hex-attn, transformer, impala or impoola")
+      ->check(CLI::IsMember({"hex-pma", "hex-attn", "transformer", "impala", "impoola"}))
+      ->capture_default_str();
+  cmd->add_option("--size", o->size, "Network size: paper (Table 5) or small (tests, CPU runs)")
+      ->check(CLI::IsMember({"paper", "small"}))
+      ->capture_default_str();
+  cmd->add_option("--device", o->device, "cuda or cpu (default: cuda where a device answers)")
+      ->check(CLI::IsMember({"cuda", "cpu"}));
+  cmd->add_option("--config", o->config_file, "A JSON file of settings (the names of config.json)");
+  cmd->add_option("--resume", o->resume, "Continue the run in this folder from its newest complete checkpoint");
+  cmd->add_flag("--dry-run", o->dry_run, "Print the parameter counts and the resolved settings, train nothing");
+  cmd->add_flag("--no-progress", o->no_progress, "No progress line on stderr");
+  cmd->add_option("--out", c.out, "The run folder (created; must not hold a run)");
+  cmd->add_option("--steps", c.steps, "Environment steps (transitions) in all")->capture_default_str();
+  cmd->add_option("--envs", c.envs, "Environments stepped together (B)")->capture_default_str();
+  cmd->add_option("--seed", c.seed, "Training seed")->check(seed_validator())->capture_default_str();
+  cmd->add_option("--regime", c.regime, "bounded or unbounded")
+      ->check(CLI::IsMember({"bounded", "unbounded"}))
+      ->capture_default_str();
+  cmd->add_option("--generators", o->generators, "Training generators, comma-separated")->capture_default_str();
+  cmd->add_option("--budget", c.budget, "Map budget: simple, complex or PxT")->check(budget_validator())->capture_default_str();
+  cmd->add_option("--pool-size", c.pool_size, "Unbounded: maps resident at once")->capture_default_str();
+  cmd->add_option("--refresh-steps", c.refresh_steps, "Unbounded: steps between pool refreshes")->capture_default_str();
+  cmd->add_option("--bounded-seeds", c.bounded_seeds, "Bounded: map seeds per generator")->capture_default_str();
+  cmd->add_option("--t-max", c.t_max, "Steps before truncation")->capture_default_str();
+  cmd->add_option("--fixed-difficulty", c.fixed_difficulty, "Every reset at this difficulty (negative: the curriculum)")
+      ->check(CLI::Range(-1.0f, 1.0f))
+      ->capture_default_str();
+  cmd->add_option("--no-sight-probability", c.no_sight_probability, "Times t: chance a reset asks for no line of sight")
+      ->check(CLI::Range(0.0f, 1.0f))
+      ->capture_default_str();
+  cmd->add_option("--threads", c.num_threads, "CPU threads (simulator and LibTorch), 0 = all cores")->capture_default_str();
+  cmd->add_option("--batch", c.batch, "Transitions per update")->capture_default_str();
+  cmd->add_option("--updates-per-transition", c.updates_per_transition, "Replay ratio / batch")->capture_default_str();
+  cmd->add_option("--replay", c.replay, "Replay capacity, transitions")->capture_default_str();
+  cmd->add_option("--warmup", c.warmup, "Transitions of uniform actions before learning")->capture_default_str();
+  cmd->add_option("--actor-lr", c.actor_lr, "Actor learning rate")->capture_default_str();
+  cmd->add_option("--critic-lr", c.critic_lr, "Critic learning rate")->capture_default_str();
+  cmd->add_option("--alpha-lr", c.alpha_lr, "Temperature learning rate")->capture_default_str();
+  cmd->add_option("--tau", c.tau, "Polyak factor of the target critics")->capture_default_str();
+  cmd->add_option("--target-entropy", c.target_entropy, "Target entropy")->capture_default_str();
+  cmd->add_option("--log-every", c.log_every, "Environment steps between metrics rows")->capture_default_str();
+  cmd->add_option("--checkpoint-every", c.checkpoint_every, "Environment steps between checkpoints")
+      ->capture_default_str();
+  cmd->add_option("--keep-checkpoints", c.keep_checkpoints, "Checkpoints kept")->capture_default_str();
+  cmd->add_flag("--zero-triangle-features", c.zero_triangle_features,
+                "Control run: the encoders see zeroed geometry (triangle features, rasters)");
+  cmd->callback([cmd, o, action] { *action = [cmd, o] { return run_train(cmd, *o); }; });
+}
+
+}  // namespace hexnav::cli
