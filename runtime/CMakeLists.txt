@@ -57,3 +57,9 @@ if(HEXNAV_TORCH)
   add_library(hexnav_torch STATIC tensors/torch_tensors.cpp)
   target_link_libraries(hexnav_torch PUBLIC hexnav_env torch PRIVATE hexnav_flags)
 endif()
+
+# eval: the oracle planner (exact shortest paths through the free space).
+# CGAL stays inside eval/exact_cgal.cpp.
+file(GLOB hexnav_eval_sources CONFIGURE_DEPENDS eval/*.cpp)
+add_library(hexnav_eval STATIC ${hexnav_eval_sources})
+target_link_libraries(hexnav_eval PUBLIC hexnav_maps PRIVATE hexnav_flags OpenMP::OpenMP_CXX CGAL::CGAL)

@@ -1,0 +1,152 @@
+// The one translation unit of runtime/eval that includes CGAL: the exact
+// fallbacks of exact.h. Rationals are CGAL's Exact_rational (GMP's mpq).
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Exact_rational.h>
+#include <CGAL/Interval_nt.h>
+
+#include "eval/exact.h"
+
+namespace hexnav::eval {
+namespace {
+
+using Epick = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Q = CGAL::Exact_rational;
+using Interval = CGAL::Interval_nt<true>;  // protected: sets the rounding mode itself
+
+int sign_of(const Q& v) { return CGAL::sign(v) == CGAL::POSITIVE ? 1 : (CGAL::sign(v) == CGAL::NEGATIVE ? -1 : 0); }
+
+Q orient_exact(Vec2d a, Vec2d b, Vec2d c) {
+  const Q abx = Q(b.x) - Q(a.x), aby = Q(b.y) - Q(a.y);
+  const Q acx = Q(c.x) - Q(a.x), acy = Q(c.y) - Q(a.y);
+  return abx * acy - aby * acx;
+}
+
+Interval orient_interval(Vec2d a, Vec2d b, Vec2d c) {
+  const Interval abx = Interval(b.x) - Interval(a.x), aby = Interval(b.y) - Interval(a.y);
+  const Interval acx = Interval(c.x) - Interval(a.x), acy = Interval(c.y) - Interval(a.y);
+  return abx * acy - aby * acx;
+}
+
+// Sign of A + B sqrt(w), w >= 0, exactly.
+int sign_with_root(const Q& A, const Q& B, const Q& w) {
+  const int sa = sign_of(A);
+  const int sb = CGAL::is_zero(w) ? 0 : sign_of(B);
+  if (sb == 0) return sa;
+  if (sa == 0) return sb;
+  if (sa == sb) return sa;
+  // opposite signs: compare A^2 with B^2 w
+  const int c = sign_of(A * A - B * B * w);
+  return c > 0 ? sa : (c < 0 ? sb : 0);
+}
+
+Q squared_distance(Vec2d a, Vec2d b) {
+  const Q dx = Q(a.x) - Q(b.x), dy = Q(a.y) - Q(b.y);
+  return dx * dx + dy * dy;
+}
+
+}  // namespace
+
+int exact_orientation_sign(Vec2d a, Vec2d b, Vec2d c) {
+  const CGAL::Orientation o =
+      CGAL::orientation(Epick::Point_2(a.x, a.y), Epick::Point_2(b.x, b.y), Epick::Point_2(c.x, c.y));
+  return o == CGAL::LEFT_TURN ? 1 : (o == CGAL::RIGHT_TURN ? -1 : 0);
+}
+
+int compare_distance(Vec2d a, Vec2d b, double r) { return sign_of(squared_distance(a, b) - Q(r) * Q(r)); }
+
+int compare_segment_distance(Vec2d p, Vec2d a, Vec2d b, double r) {
+  const Q r2 = Q(r) * Q(r);
+  const Q dx = Q(b.x) - Q(a.x), dy = Q(b.y) - Q(a.y);
+  const Q px = Q(p.x) - Q(a.x), py = Q(p.y) - Q(a.y);
+  const Q len2 = dx * dx + dy * dy;
+  const Q t = dx * px + dy * py;  // projection parameter times len2
+  Q d2;
+  if (CGAL::is_zero(len2) || t <= 0) {
+    d2 = px * px + py * py;
+  } else if (t >= len2) {
+    d2 = squared_distance(p, b);
+  } else {
+    const Q c = dx * py - dy * px;  // twice the area: distance = |c| / |d|
+    d2 = c * c / len2;
+  }
+  return sign_of(d2 - r2);
+}
+
+int dot_sign(Vec2d a0, Vec2d a1, Vec2d b0, Vec2d b1) {
+  return sign_of((Q(a1.x) - Q(a0.x)) * (Q(b1.x) - Q(b0.x)) + (Q(a1.y) - Q(a0.y)) * (Q(b1.y) - Q(b0.y)));
+}
+
+struct QuadraticPoint::Impl {
+  Vec2d p0, p1;
+  Q u, v, w;          // s = u + v sqrt(w)
+  Interval s_interval;
+};
+
+namespace {
+
+Interval to_interval_q(const Q& q) {
+  const std::pair<double, double> i = CGAL::to_interval(q);
+  return Interval(i.first, i.second);
+}
+
+}  // namespace
+
+int QuadraticPoint::side(Vec2d p, Vec2d q) const {
+  const Impl& m = *m_impl;
+  {
+    const Interval o0 = orient_interval(p, q, m.p0), o1 = orient_interval(p, q, m.p1);
+    const Interval value = o0 + m.s_interval * (o1 - o0);
+    if (value.inf() > 0) return 1;
+    if (value.sup() < 0) return -1;
+  }
+  const Q o0 = orient_exact(p, q, m.p0), o1 = orient_exact(p, q, m.p1);
+  const Q d = o1 - o0;
+  return sign_with_root(o0 + m.u * d, m.v * d, m.w);
+}
+
+namespace {
+
+QuadraticPoint::Impl make_impl(Vec2d p0, Vec2d p1, Q u, Q v, Q w) {
+  QuadraticPoint::Impl m{p0, p1, std::move(u), std::move(v), std::move(w), Interval(0)};
+  m.s_interval = to_interval_q(m.u) + to_interval_q(m.v) * CGAL::sqrt(to_interval_q(m.w));
+  return m;
+}
+
+Vec2d approx_point(const QuadraticPoint::Impl& m) {
+  const double s = CGAL::to_double(m.u) + CGAL::to_double(m.v) * std::sqrt(CGAL::to_double(m.w));
+  return {m.p0.x + s * (m.p1.x - m.p0.x), m.p0.y + s * (m.p1.y - m.p0.y)};
+}
+
+}  // namespace
+
+QuadraticPoint QuadraticPoint::radial(Vec2d from, Vec2d centre, double r) {
+  const Q w = squared_distance(from, centre);
+  QuadraticPoint x;
+  x.m_impl = std::make_shared<const Impl>(make_impl(from, centre, Q(1), -Q(r) / w, w));
+  x.m_approx = approx_point(*x.m_impl);
+  return x;
+}
+
+std::vector<QuadraticPoint> QuadraticPoint::circle_crossings(Vec2d e0, Vec2d e1, Vec2d centre, double r) {
+  const Q dx = Q(e1.x) - Q(e0.x), dy = Q(e1.y) - Q(e0.y);
+  const Q fx = Q(e0.x) - Q(centre.x), fy = Q(e0.y) - Q(centre.y);
+  const Q alpha = dx * dx + dy * dy;
+  const Q beta = dx * fx + dy * fy;
+  const Q gamma = fx * fx + fy * fy - Q(r) * Q(r);
+  const Q disc = beta * beta - alpha * gamma;
+  std::vector<QuadraticPoint> out;
+  if (sign_of(disc) <= 0 || CGAL::is_zero(alpha)) return out;  // no crossing, or a tangent point
+  const Q u = -beta / alpha;
+  for (int root = 0; root < 2; ++root) {
+    const Q v = (root == 0 ? Q(-1) : Q(1)) / alpha;  // the smaller parameter first
+    // strictly inside the segment: 0 < u + v sqrt(disc) < 1
+    if (sign_with_root(u, v, disc) <= 0 || sign_with_root(u - Q(1), v, disc) >= 0) continue;
+    QuadraticPoint x;
+    x.m_impl = std::make_shared<const Impl>(make_impl(e0, e1, u, v, disc));
+    x.m_approx = approx_point(*x.m_impl);
+    out.push_back(std::move(x));
+  }
+  return out;
+}
+
+}  // namespace hexnav::eval
