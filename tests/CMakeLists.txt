@@ -6,6 +6,7 @@ target_link_libraries(hexnav_tests PRIVATE hexnav_flags hexnav_maps GEOS::geos_c
 target_link_libraries(hexnav_tests PRIVATE hexnav_cpu)
 target_link_libraries(hexnav_tests PRIVATE hexnav_obs)
 target_link_libraries(hexnav_tests PRIVATE hexnav_runtime)
+target_link_libraries(hexnav_tests PRIVATE hexnav_eval)
 target_compile_definitions(hexnav_tests PRIVATE HEXNAV_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}"
                            HEXNAV_TRAJECTORY_HASHES="$<TARGET_FILE:hexnav_trajectory_hashes>")
 
