@@ -200,17 +200,27 @@ bool bend_free(const BruteMap& m, Vec2d u, Vec2d p, Vec2d w) {
   return one || other;
 }
 
+// Every pair of polygon vertices joined by a free segment.
+std::vector<std::vector<int>> vertex_visibility(const BruteMap& m) {
+  const int n = int(m.vertices.size());
+  std::vector<std::vector<int>> out(n + 2);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (segment_free(m, m.vertices[i], m.vertices[j])) out[i].push_back(j), out[j].push_back(i);
+  return out;
+}
+
 // Dijkstra over directed visible edges (so a bend at a pinch vertex is
 // checked) between every vertex, the start and the goal.
-double brute_force_length(const BruteMap& m, Vec2d s, Vec2d g) {
+double brute_force_length(const BruteMap& m, const std::vector<std::vector<int>>& visibility, Vec2d s, Vec2d g) {
   std::vector<Vec2d> pts = m.vertices;
   pts.push_back(s);
   pts.push_back(g);
   const int n = int(pts.size()), is = n - 2, ig = n - 1;
-  std::vector<std::vector<int>> out(n);
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j)
-      if (segment_free(m, pts[i], pts[j])) out[i].push_back(j), out[j].push_back(i);
+  std::vector<std::vector<int>> out = visibility;
+  for (int end : {is, ig})
+    for (int j = 0; j < n; ++j)
+      if (j != end && !(end == ig && j == is) && segment_free(m, pts[end], pts[j])) out[end].push_back(j), out[j].push_back(end);
   // state: (from, to) as an index into a flat list
   std::vector<std::pair<int, int>> states;
   std::vector<std::vector<int>> state_of(n);
@@ -255,14 +265,41 @@ Vec2d random_free_point(const Map& map, std::mt19937_64& rng) {
   return {r0 * t.a.x + r1 * t.b.x + r2 * t.c.x, r0 * t.a.y + r1 * t.b.y + r2 * t.c.y};
 }
 
-void check_path(const BruteMap& m, const OraclePath& path, double length) {
+// The leg from a polygon vertex a to b runs along one of the polygon's edges
+// from a, b within 1e-12 of that edge.
+bool runs_along_wall(const BruteMap& m, Vec2d a, Vec2d b) {
+  for (const Ring& r : m.rings)
+    for (size_t i = 0; i < r.size(); ++i) {
+      const Vec2d e0 = r[i], e1 = r[(i + 1) % r.size()];
+      if (e0 != a && e1 != a) continue;
+      const Vec2d far = e0 == a ? e1 : e0;
+      const double len = dist(a, far);
+      const double along = ((b.x - a.x) * (far.x - a.x) + (b.y - a.y) * (far.y - a.y)) / len;
+      const double off = std::fabs((b.x - a.x) * (far.y - a.y) - (b.y - a.y) * (far.x - a.x)) / len;
+      if (along > 0 && along <= len + 1e-12 && off < 1e-12) return true;
+    }
+  return false;
+}
+
+// Each leg is free. A path to the disc ends on the circle, at a point
+// rounded to double that may lie a rounding error inside a wall it ends on:
+// its last leg is checked up to a point 1e-9 of the leg short of that end,
+// or, where it runs along a wall (to where the wall crosses the circle),
+// found to do so within 1e-12.
+void check_path(const BruteMap& m, const OraclePath& path, double length, bool ends_on_circle) {
   REQUIRE(path.points.size() >= 1);
   double sum = 0;
   for (size_t k = 0; k + 1 < path.points.size(); ++k) {
-    INFO("leg " << k << " from (" << path.points[k].x << ", " << path.points[k].y << ") to ("
-                << path.points[k + 1].x << ", " << path.points[k + 1].y << ")");
-    CHECK(segment_free(m, path.points[k], path.points[k + 1]));
-    sum += dist(path.points[k], path.points[k + 1]);
+    const Vec2d a = path.points[k];
+    Vec2d b = path.points[k + 1];
+    INFO("leg " << k << " from (" << a.x << ", " << a.y << ") to (" << b.x << ", " << b.y << ")");
+    sum += dist(a, b);
+    if (ends_on_circle && k + 2 == path.points.size()) {
+      b = {b.x - 1e-9 * (b.x - a.x), b.y - 1e-9 * (b.y - a.y)};
+      CHECK((segment_free(m, a, b) || runs_along_wall(m, a, b)));
+    } else {
+      CHECK(segment_free(m, a, b));
+    }
   }
   CHECK(sum == Approx(length).epsilon(1e-9).margin(1e-12));
 }
@@ -419,23 +456,24 @@ TEST_CASE("oracle: free_components separates courtyards and matches the planner"
 // ------------------------------------------------------------ random maps
 
 TEST_CASE("oracle: lengths equal an independent brute force on random maps of every family", "[oracle]") {
-  const Budget budget{5, 8};
+  const Budget budget{16, 32};
   std::mt19937_64 rng(7);
   for (const std::string& family : generator_names()) {
-    for (uint64_t seed = 0; seed < 2; ++seed) {
+    for (uint64_t seed = 0; seed < 3; ++seed) {
       const Map map = generate_map(family, seed, budget);
       const BruteMap brute = brute_map(map);
       INFO(family << " seed " << seed << ": " << brute.vertices.size() << " vertices");
       REQUIRE(brute.vertices.size() <= 400);
+      const std::vector<std::vector<int>> visibility = vertex_visibility(brute);
       const OraclePlanner oracle(map.geometry);
       std::vector<OracleQuery> queries;
-      for (int k = 0; k < 6; ++k) queries.push_back({random_free_point(map, rng), random_free_point(map, rng)});
+      for (int k = 0; k < 24; ++k) queries.push_back({random_free_point(map, rng), random_free_point(map, rng)});
       const std::vector<std::optional<OraclePath>> paths = oracle.paths(queries, to_point());
       const std::vector<std::optional<OraclePath>> disc_paths = oracle.paths(queries);
       for (size_t k = 0; k < queries.size(); ++k) {
         const Vec2d s = queries[k].start, g = queries[k].goal;
         INFO("query " << k << ": (" << s.x << ", " << s.y << ") -> (" << g.x << ", " << g.y << ")");
-        const double expected = brute_force_length(brute, s, g);
+        const double expected = brute_force_length(brute, visibility, s, g);
         if (expected == kInf) {
           CHECK(!paths[k]);
           CHECK(!disc_paths[k]);
@@ -443,7 +481,7 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
         }
         REQUIRE(paths[k]);
         CHECK(paths[k]->length == Approx(expected).epsilon(1e-9).margin(1e-12));
-        check_path(brute, *paths[k], paths[k]->length);
+        check_path(brute, *paths[k], paths[k]->length, false);
         CHECK(paths[k]->points.back() == g);
         // to the disc: no longer than to the centre less epsilon, no
         // shorter than the straight line less epsilon, along a free path
@@ -451,9 +489,10 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
         const double disc = disc_paths[k]->length;
         CHECK(disc <= std::max(0.0, expected - kEps) + 1e-12);
         CHECK(disc >= std::max(0.0, dist(s, g) - kEps) - 1e-12);
-        check_path(brute, *disc_paths[k], disc);
+        check_path(brute, *disc_paths[k], disc, true);
         CHECK(dist(disc_paths[k]->points.back(), g) <= kEps + 1e-12);
       }
     }
   }
 }
+

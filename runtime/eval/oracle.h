@@ -41,8 +41,9 @@ struct OracleQuery {
 };
 
 // A shortest path: start, the corners it bends at, and its end (the goal, or
-// with a disc the point where the path first reaches the disc, rounded to
-// double). `length` is the sum of its legs.
+// with a disc the point where the path first reaches the disc's circle,
+// rounded to double, so where it lies on a wall it may lie a rounding error
+// inside). `length` is the path's length (the sum of its legs, up to rounding).
 struct OraclePath {
   double length = 0;
   std::vector<Vec2d> points;
