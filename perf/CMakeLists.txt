@@ -9,3 +9,8 @@ endif()
 
 add_executable(hexnav_reset_tries reset_tries.cpp)
 target_link_libraries(hexnav_reset_tries PRIVATE hexnav_flags hexnav_env hexnav_maps CLI11::CLI11)
+
+# The oracle planner's build and query times per family (issue 16).
+add_executable(hexnav_bench_oracle bench_oracle.cpp)
+target_link_libraries(hexnav_bench_oracle PRIVATE hexnav_flags hexnav_eval hexnav_maps CLI11::CLI11
+                      nlohmann_json::nlohmann_json)

@@ -91,19 +91,8 @@ bool strictly_inside(Vec2d p, const Wedge& w, Vec2d x) {
 struct BruteMap {
   std::vector<Ring> rings;  // interior to the left of every directed edge
   std::vector<Vec2d> vertices;
+  std::vector<std::vector<Wedge>> wedges;  // [vertices] wedges_at(vertex)
 };
-
-BruteMap brute_map(const Map& map) {
-  BruteMap b;
-  for (const Polygon& p : map.geometry.obstacles) {
-    b.rings.push_back(p.outer);
-    for (const Ring& h : p.holes) b.rings.push_back(h);
-  }
-  for (const Ring& r : b.rings)
-    for (const Vec2d& v : r)
-      if (std::find(b.vertices.begin(), b.vertices.end(), v) == b.vertices.end()) b.vertices.push_back(v);
-  return b;
-}
 
 bool strictly_between(Vec2d p, Vec2d a, Vec2d b) {  // p on line ab
   if (a.x != b.x) return p.x > std::min(a.x, b.x) && p.x < std::max(a.x, b.x);
@@ -126,6 +115,19 @@ std::vector<Wedge> wedges_at(const BruteMap& m, Vec2d p) {
   if (p.y == 0) w.push_back({{p.x - 1, p.y}, {p.x + 1, p.y}});
   if (p.y == 1) w.push_back({{p.x + 1, p.y}, {p.x - 1, p.y}});
   return w;
+}
+
+BruteMap brute_map(const Map& map) {
+  BruteMap b;
+  for (const Polygon& p : map.geometry.obstacles) {
+    b.rings.push_back(p.outer);
+    for (const Ring& h : p.holes) b.rings.push_back(h);
+  }
+  for (const Ring& r : b.rings)
+    for (const Vec2d& v : r)
+      if (std::find(b.vertices.begin(), b.vertices.end(), v) == b.vertices.end()) b.vertices.push_back(v);
+  for (const Vec2d& v : b.vertices) b.wedges.push_back(wedges_at(b, v));
+  return b;
 }
 
 // The closed segment [a, b] is a limit of free paths: inside D, crossing no
@@ -174,10 +176,11 @@ bool segment_free(const BruteMap& m, Vec2d a, Vec2d b) {
     if (strictly_inside(a, w, b)) return false;
   for (const Wedge& w : wedges_at(m, b))
     if (strictly_inside(b, w, a)) return false;
-  for (const Vec2d& p : m.vertices) {
+  for (size_t i = 0; i < m.vertices.size(); ++i) {
+    const Vec2d p = m.vertices[i];
     if (p.x < bx0 || p.x > bx1 || p.y < by0 || p.y > by1) continue;
     if (p == a || p == b || orient(a, b, p) != 0) continue;
-    const std::vector<Wedge> ws = wedges_at(m, p);
+    const std::vector<Wedge>& ws = m.wedges[i];
     bool left_free = true, right_free = true;
     for (const Wedge& w : ws) {
       left_free = left_free && wedge_in_closed_arc(p, a, b, w);
@@ -188,9 +191,11 @@ bool segment_free(const BruteMap& m, Vec2d a, Vec2d b) {
   return true;
 }
 
-// A bend at p from ray p->u to ray p->w keeps one side free.
-bool bend_free(const BruteMap& m, Vec2d u, Vec2d p, Vec2d w) {
-  const std::vector<Wedge> ws = wedges_at(m, p);
+// A bend at vertex p from ray p->u to ray p->w keeps one side free.
+bool bend_free(const BruteMap& m, Vec2d u, int p_index, Vec2d w) {
+  if (p_index >= int(m.vertices.size())) return true;  // the start or the goal: free points
+  const Vec2d p = m.vertices[p_index];
+  const std::vector<Wedge>& ws = m.wedges[p_index];
   if (ws.size() <= 1) return true;  // one obstacle corner: one free sector holds both legs
   bool one = true, other = true;
   for (const Wedge& x : ws) {
@@ -244,7 +249,7 @@ double brute_force_length(const BruteMap& m, const std::vector<std::vector<int>>
     if (v == ig) return dk;
     for (int k2 : state_of[v]) {
       const int w = states[k2].second;
-      if (w == u || !bend_free(m, pts[u], pts[v], pts[w])) continue;
+      if (w == u || !bend_free(m, pts[u], v, pts[w])) continue;
       const double nd = dk + dist(pts[v], pts[w]);
       if (nd < d[k2]) d[k2] = nd, q.push({nd, k2});
     }
@@ -265,8 +270,8 @@ Vec2d random_free_point(const Map& map, std::mt19937_64& rng) {
   return {r0 * t.a.x + r1 * t.b.x + r2 * t.c.x, r0 * t.a.y + r1 * t.b.y + r2 * t.c.y};
 }
 
-// The leg from a polygon vertex a to b runs along one of the polygon's edges
-// from a, b within 1e-12 of that edge.
+// The leg from polygon vertex a to b runs along one of the polygon edges at
+// a, b within 1e-12 of that edge.
 bool runs_along_wall(const BruteMap& m, Vec2d a, Vec2d b) {
   for (const Ring& r : m.rings)
     for (size_t i = 0; i < r.size(); ++i) {
@@ -281,22 +286,42 @@ bool runs_along_wall(const BruteMap& m, Vec2d a, Vec2d b) {
   return false;
 }
 
+// The last leg of a path to the disc, from a to the rounded end b, free up
+// to rounding: split at the polygon vertices within 1e-12 of it (where it
+// runs along a wall or grazes a corner, which b's rounding may move it
+// across), each piece free, the last one up to 1e-9 of it short of b or
+// running along a wall from its vertex.
+bool last_leg_free(const BruteMap& m, Vec2d a, Vec2d b) {
+  const double len = dist(a, b);
+  std::vector<std::pair<double, Vec2d>> cuts;
+  for (const Vec2d& v : m.vertices) {
+    const double along = ((v.x - a.x) * (b.x - a.x) + (v.y - a.y) * (b.y - a.y)) / len;
+    const double off = std::fabs((v.x - a.x) * (b.y - a.y) - (v.y - a.y) * (b.x - a.x)) / len;
+    if (v != a && along > 0 && along < len && off < 1e-12) cuts.push_back({along, v});
+  }
+  std::sort(cuts.begin(), cuts.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  Vec2d from = a;
+  for (const auto& c : cuts) {
+    if (!segment_free(m, from, c.second)) return false;
+    from = c.second;
+  }
+  const Vec2d short_of_b{b.x - 1e-9 * (b.x - from.x), b.y - 1e-9 * (b.y - from.y)};
+  return segment_free(m, from, short_of_b) || runs_along_wall(m, from, short_of_b);
+}
+
 // Each leg is free. A path to the disc ends on the circle, at a point
-// rounded to double that may lie a rounding error inside a wall it ends on:
-// its last leg is checked up to a point 1e-9 of the leg short of that end,
-// or, where it runs along a wall (to where the wall crosses the circle),
-// found to do so within 1e-12.
+// rounded to double that may lie a rounding error inside a wall it ends on
+// or runs along: its last leg is checked by last_leg_free.
 void check_path(const BruteMap& m, const OraclePath& path, double length, bool ends_on_circle) {
   REQUIRE(path.points.size() >= 1);
   double sum = 0;
   for (size_t k = 0; k + 1 < path.points.size(); ++k) {
     const Vec2d a = path.points[k];
-    Vec2d b = path.points[k + 1];
+    const Vec2d b = path.points[k + 1];
     INFO("leg " << k << " from (" << a.x << ", " << a.y << ") to (" << b.x << ", " << b.y << ")");
     sum += dist(a, b);
     if (ends_on_circle && k + 2 == path.points.size()) {
-      b = {b.x - 1e-9 * (b.x - a.x), b.y - 1e-9 * (b.y - a.y)};
-      CHECK((segment_free(m, a, b) || runs_along_wall(m, a, b)));
+      CHECK(last_leg_free(m, a, b));
     } else {
       CHECK(segment_free(m, a, b));
     }
@@ -459,7 +484,7 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
   const Budget budget{16, 32};
   std::mt19937_64 rng(7);
   for (const std::string& family : generator_names()) {
-    for (uint64_t seed = 0; seed < 3; ++seed) {
+    for (uint64_t seed = 0; seed < 4; ++seed) {
       const Map map = generate_map(family, seed, budget);
       const BruteMap brute = brute_map(map);
       INFO(family << " seed " << seed << ": " << brute.vertices.size() << " vertices");
@@ -468,6 +493,25 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
       const OraclePlanner oracle(map.geometry);
       std::vector<OracleQuery> queries;
       for (int k = 0; k < 24; ++k) queries.push_back({random_free_point(map, rng), random_free_point(map, rng)});
+      // degenerate ones: ends on the extension of an obstacle edge (2 e1 - e0
+      // is exact in double), so legs run along edges and graze corners
+      std::uniform_int_distribution<size_t> ring_pick(0, brute.rings.size() - 1);
+      auto on_extension = [&]() -> std::optional<Vec2d> {
+        const Ring& r = brute.rings[ring_pick(rng)];
+        const size_t i = std::uniform_int_distribution<size_t>(0, r.size() - 1)(rng);
+        const Vec2d e0 = r[i], e1 = r[(i + 1) % r.size()];
+        const Vec2d p{2 * e1.x - e0.x, 2 * e1.y - e0.y};
+        try {
+          (void)oracle.length(p, p);
+        } catch (const Error&) {
+          return std::nullopt;  // outside D, or in or on an obstacle
+        }
+        return p;
+      };
+      for (int k = 0; k < 40 && queries.size() < 40; ++k) {
+        const std::optional<Vec2d> a = on_extension(), b = on_extension();
+        if (a && b && *a != *b) queries.push_back({*a, *b});
+      }
       const std::vector<std::optional<OraclePath>> paths = oracle.paths(queries, to_point());
       const std::vector<std::optional<OraclePath>> disc_paths = oracle.paths(queries);
       for (size_t k = 0; k < queries.size(); ++k) {

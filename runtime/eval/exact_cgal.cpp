@@ -11,7 +11,7 @@ namespace {
 
 using Epick = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Q = CGAL::Exact_rational;
-using Interval = CGAL::Interval_nt<true>;  // protected: sets the rounding mode itself
+using Interval = CGAL::Interval_nt<false>;  // needs the rounding mode upward: CGAL::Protect_FPU_rounding
 
 int sign_of(const Q& v) { return CGAL::sign(v) == CGAL::POSITIVE ? 1 : (CGAL::sign(v) == CGAL::NEGATIVE ? -1 : 0); }
 
@@ -52,7 +52,18 @@ int exact_orientation_sign(Vec2d a, Vec2d b, Vec2d c) {
   return o == CGAL::LEFT_TURN ? 1 : (o == CGAL::RIGHT_TURN ? -1 : 0);
 }
 
-int compare_distance(Vec2d a, Vec2d b, double r) { return sign_of(squared_distance(a, b) - Q(r) * Q(r)); }
+int compare_distance(Vec2d a, Vec2d b, double r) {
+  {
+    // each difference and square is correctly rounded, so the double value
+    // of |a - b|^2 - r^2 is off by less than 8 ulp of (|a - b|^2 + r^2)
+    const double dx = a.x - b.x, dy = a.y - b.y;
+    const double d2 = dx * dx + dy * dy, r2 = r * r;
+    const double bound = 1e-15 * (d2 + r2);
+    if (d2 - r2 > bound) return 1;
+    if (d2 - r2 < -bound) return -1;
+  }
+  return sign_of(squared_distance(a, b) - Q(r) * Q(r));
+}
 
 int compare_segment_distance(Vec2d p, Vec2d a, Vec2d b, double r) {
   const Q r2 = Q(r) * Q(r);
@@ -78,8 +89,17 @@ int dot_sign(Vec2d a0, Vec2d a1, Vec2d b0, Vec2d b1) {
 
 struct QuadraticPoint::Impl {
   Vec2d p0, p1;
-  Q u, v, w;          // s = u + v sqrt(w)
-  Interval s_interval;
+  Interval s_interval;  // encloses s
+  // s = u + v sqrt(w), exact, computed when the interval cannot decide a
+  // sign (a QuadraticPoint belongs to one query, so no two threads share it)
+  mutable bool exact_ready = false;
+  mutable Q u, v, w;
+  // how to compute them: radial (from p0 towards p1, radius r) or the
+  // crossing `root` (0: smaller parameter) of [p0, p1] with the circle
+  bool radial = true;
+  Vec2d centre;
+  double r = 0;
+  int root = 0;
 };
 
 namespace {
@@ -91,14 +111,39 @@ Interval to_interval_q(const Q& q) {
 
 }  // namespace
 
+namespace {
+
+void make_exact(const QuadraticPoint::Impl& m) {
+  if (m.exact_ready) return;
+  if (m.radial) {
+    m.w = squared_distance(m.p0, m.p1);
+    m.u = Q(1);
+    m.v = -Q(m.r) / m.w;
+  } else {
+    const Q dx = Q(m.p1.x) - Q(m.p0.x), dy = Q(m.p1.y) - Q(m.p0.y);
+    const Q fx = Q(m.p0.x) - Q(m.centre.x), fy = Q(m.p0.y) - Q(m.centre.y);
+    const Q alpha = dx * dx + dy * dy;
+    const Q beta = dx * fx + dy * fy;
+    const Q gamma = fx * fx + fy * fy - Q(m.r) * Q(m.r);
+    m.w = beta * beta - alpha * gamma;
+    m.u = -beta / alpha;
+    m.v = (m.root == 0 ? Q(-1) : Q(1)) / alpha;
+  }
+  m.exact_ready = true;
+}
+
+}  // namespace
+
 int QuadraticPoint::side(Vec2d p, Vec2d q) const {
   const Impl& m = *m_impl;
   {
+    CGAL::Protect_FPU_rounding<true> upward;
     const Interval o0 = orient_interval(p, q, m.p0), o1 = orient_interval(p, q, m.p1);
     const Interval value = o0 + m.s_interval * (o1 - o0);
     if (value.inf() > 0) return 1;
     if (value.sup() < 0) return -1;
   }
+  make_exact(m);
   const Q o0 = orient_exact(p, q, m.p0), o1 = orient_exact(p, q, m.p1);
   const Q d = o1 - o0;
   return sign_with_root(o0 + m.u * d, m.v * d, m.w);
@@ -106,23 +151,23 @@ int QuadraticPoint::side(Vec2d p, Vec2d q) const {
 
 namespace {
 
-QuadraticPoint::Impl make_impl(Vec2d p0, Vec2d p1, Q u, Q v, Q w) {
-  QuadraticPoint::Impl m{p0, p1, std::move(u), std::move(v), std::move(w), Interval(0)};
-  m.s_interval = to_interval_q(m.u) + to_interval_q(m.v) * CGAL::sqrt(to_interval_q(m.w));
-  return m;
-}
-
 Vec2d approx_point(const QuadraticPoint::Impl& m) {
-  const double s = CGAL::to_double(m.u) + CGAL::to_double(m.v) * std::sqrt(CGAL::to_double(m.w));
+  const double s = CGAL::to_double(m.s_interval);
   return {m.p0.x + s * (m.p1.x - m.p0.x), m.p0.y + s * (m.p1.y - m.p0.y)};
 }
 
 }  // namespace
 
 QuadraticPoint QuadraticPoint::radial(Vec2d from, Vec2d centre, double r) {
-  const Q w = squared_distance(from, centre);
+  auto m = std::make_shared<Impl>();
+  m->p0 = from, m->p1 = centre, m->radial = true, m->centre = centre, m->r = r;
+  {
+    CGAL::Protect_FPU_rounding<true> upward;
+    const Interval dx = Interval(centre.x) - Interval(from.x), dy = Interval(centre.y) - Interval(from.y);
+    m->s_interval = Interval(1) - Interval(r) / CGAL::sqrt(dx * dx + dy * dy);
+  }
   QuadraticPoint x;
-  x.m_impl = std::make_shared<const Impl>(make_impl(from, centre, Q(1), -Q(r) / w, w));
+  x.m_impl = std::move(m);
   x.m_approx = approx_point(*x.m_impl);
   return x;
 }
@@ -141,8 +186,15 @@ std::vector<QuadraticPoint> QuadraticPoint::circle_crossings(Vec2d e0, Vec2d e1,
     const Q v = (root == 0 ? Q(-1) : Q(1)) / alpha;  // the smaller parameter first
     // strictly inside the segment: 0 < u + v sqrt(disc) < 1
     if (sign_with_root(u, v, disc) <= 0 || sign_with_root(u - Q(1), v, disc) >= 0) continue;
+    auto m = std::make_shared<Impl>();
+    m->p0 = e0, m->p1 = e1, m->radial = false, m->centre = centre, m->r = r, m->root = root;
+    m->u = u, m->v = v, m->w = disc, m->exact_ready = true;
+    {
+      CGAL::Protect_FPU_rounding<true> upward;
+      m->s_interval = to_interval_q(u) + to_interval_q(v) * CGAL::sqrt(to_interval_q(disc));
+    }
     QuadraticPoint x;
-    x.m_impl = std::make_shared<const Impl>(make_impl(e0, e1, u, v, disc));
+    x.m_impl = std::move(m);
     x.m_approx = approx_point(*x.m_impl);
     out.push_back(std::move(x));
   }
