@@ -1,5 +1,5 @@
 file(GLOB hexnav_cli_sources CONFIGURE_DEPENDS hexnav/*.cpp)
 if(hexnav_cli_sources)
   add_executable(hexnav ${hexnav_cli_sources})
-  target_link_libraries(hexnav PRIVATE hexnav_flags hexnav_maps hexnav_render hexnav_runtime hexnav_obs hexnav_cpu CLI11::CLI11 nlohmann_json::nlohmann_json hexnav_stb)
+  target_link_libraries(hexnav PRIVATE hexnav_flags hexnav_maps hexnav_render hexnav_runtime hexnav_obs hexnav_cpu hexnav_eval CLI11::CLI11 nlohmann_json::nlohmann_json hexnav_stb)
 endif()

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "inspect_commands.h"
 #include "maps_command.h"
+#include "oracle_command.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"hexnav: a batch simulator for goal-conditioned 2D navigation (HEX-PMA)", "hexnav"};
@@ -18,6 +19,7 @@ int main(int argc, char** argv) {
   hexnav::cli::Action action;
   hexnav::cli::add_maps_command(app, &action);
   hexnav::cli::add_inspect_commands(app, &action);
+  hexnav::cli::add_oracle_command(app, &action);
 
   try {
     app.parse(argc, argv);
