@@ -16,10 +16,14 @@
 #include <vector>
 
 #include "core/error.h"
+#include "env/batch_env.h"
+#include "env/random_policy.h"
 #include "eval/oracle.h"
 #include "geom/exact_orientation.h"
 #include "maps/generators.h"
 #include "maps/map.h"
+#include "maps/map_io.h"
+#include "test_files.h"
 
 namespace {
 
@@ -540,3 +544,118 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
   }
 }
 
+
+// ------------------------------------------------------------ episodes
+
+// Every successful episode of the CPU batch environment is at least as long
+// as the oracle's path from its start to its goal disc: the executed path is
+// the sum of the accepted moves, tracked between steps from state/position
+// and, for the step that ends an episode, final/position. Tolerance 1e-6:
+// the environment decides success in float32 (|x' - g| < epsilon), so a
+// success may end up to a rounding error of float32 outside the disc.
+TEST_CASE("oracle: no successful episode is shorter than the oracle", "[oracle][episodes]") {
+  std::vector<std::shared_ptr<const Map>> maps;
+  for (const std::string& family : generator_names())
+    for (uint64_t seed = 0; seed < 3; ++seed) maps.push_back(std::make_shared<const Map>(generate_map(family, seed, Budget{16, 32})));
+  std::vector<std::unique_ptr<OraclePlanner>> oracles;
+  for (const auto& m : maps) oracles.push_back(std::make_unique<OraclePlanner>(m->geometry));
+
+  for (const bool straight : {false, true}) {
+    INFO((straight ? "straight-to-goal" : "random") << " policy");
+    EnvConfig c;
+    c.num_envs = 512;
+    c.seed = straight ? 11 : 12;
+    c.backend = Backend::cpu;
+    c.obs = ObsKind::none;
+    c.reset.fixed_difficulty = straight ? 0.4f : 0.0f;  // random walks succeed only on short tasks
+    c.maps = maps;
+    const std::unique_ptr<BatchEnv> env = make_batch_env(c);
+    env->reset(c.seed);
+    const int B = c.num_envs;
+    const float* position = static_cast<const float*>(env->buffer("state/position").data);
+    const float* final_position = static_cast<const float*>(env->buffer("final/position").data);
+    const float* final_goal = static_cast<const float*>(env->buffer("final/goal").data);
+    const int32_t* final_map = static_cast<const int32_t*>(env->buffer("final/map_id").data);
+    const float* reward = static_cast<const float*>(env->buffer("reward").data);
+    const uint8_t* terminated = static_cast<const uint8_t*>(env->buffer("terminated").data);
+    const uint8_t* truncated = static_cast<const uint8_t*>(env->buffer("truncated").data);
+
+    std::vector<Vec2d> start(B), previous(B);
+    std::vector<double> walked(B, 0);
+    for (int e = 0; e < B; ++e) start[e] = previous[e] = {position[2 * e], position[2 * e + 1]};
+    std::vector<float> actions(2 * size_t(B));
+    int64_t episodes = 0, successes = 0;
+    std::vector<OracleQuery> queries;
+    std::vector<double> executed;
+    std::vector<int32_t> query_map;
+    for (uint32_t step = 0; episodes < 10000; ++step) {
+      for (int e = 0; e < B; ++e) {
+        const Vec2 a = straight ? straight_action() : random_action(c.seed, uint32_t(e), step);
+        actions[2 * e] = a.x, actions[2 * e + 1] = a.y;
+      }
+      env->step(actions.data());
+      for (int e = 0; e < B; ++e) {
+        const bool done = terminated[e] || truncated[e];
+        const Vec2d now = done ? Vec2d{final_position[2 * e], final_position[2 * e + 1]}
+                               : Vec2d{position[2 * e], position[2 * e + 1]};
+        walked[e] += dist(previous[e], now);
+        if (done) {
+          ++episodes;
+          if (terminated[e] && reward[e] > 0) {
+            ++successes;
+            queries.push_back({start[e], {final_goal[2 * e], final_goal[2 * e + 1]}});
+            executed.push_back(walked[e]);
+            query_map.push_back(final_map[e]);
+          }
+          walked[e] = 0;
+          start[e] = {position[2 * e], position[2 * e + 1]};
+        }
+        previous[e] = {position[2 * e], position[2 * e + 1]};
+      }
+    }
+    INFO(successes << " successes in " << episodes << " episodes");
+    CHECK(successes >= 500);
+    OracleOptions options;
+    options.goal_radius = double(c.task.epsilon);
+    int64_t checked = 0;
+    for (size_t k = 0; k < queries.size(); ++k) {
+      const std::optional<double> oracle =
+          oracles[size_t(query_map[k])]->length(queries[k].start, queries[k].goal, options);
+      INFO("success " << k << " on map " << query_map[k] << ": (" << queries[k].start.x << ", " << queries[k].start.y
+                      << ") -> (" << queries[k].goal.x << ", " << queries[k].goal.y << "), executed " << executed[k]);
+      REQUIRE(oracle);
+      CHECK(executed[k] >= *oracle - 1e-6);
+      ++checked;
+    }
+    CHECK(checked == successes);
+  }
+}
+
+TEST_CASE("oracle: hexnav oracle prints lengths, null where no path, and draws paths", "[oracle][cli]") {
+  const hexnav::test::TempDir dir("hexnav_oracle");
+  Polygon ring = rect(0.25, 0.25, 0.75, 0.75);
+  ring.holes.push_back({{0.375, 0.375}, {0.375, 0.625}, {0.625, 0.625}, {0.625, 0.375}});
+  const std::string map_file = dir.file("ring.json");
+  save_map(make_map({ring}, "ring"), map_file);
+  const std::string queries = "[[0.125, 0.5, 0.875, 0.5], [0.125, 0.5, 0.5, 0.5], [0.1, 0.1, 0.1, 0.1]]";
+  const hexnav::test::Run r = hexnav::test::run_program(HEXNAV_CLI, dir, {"oracle", "--map", map_file}, queries);
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const double around = 2 * std::hypot(0.25, 0.125) + 0.5;
+  char expected[128];
+  std::snprintf(expected, sizeof expected, "[%.9g, null, 0]\n", around - kEps);
+  CHECK(r.out == expected);
+  const hexnav::test::Run p = hexnav::test::run_program(
+      HEXNAV_CLI, dir, {"oracle", "--map", map_file, "--to-point", "--draw", dir.file("paths.png")}, queries);
+  REQUIRE(p.code == 0);
+  std::snprintf(expected, sizeof expected, "[%.9g, null, 0]\n", around);
+  CHECK(p.out == expected);
+  CHECK(hexnav::test::is_png(dir.file("paths.png")));
+  const hexnav::test::Run bad =
+      hexnav::test::run_program(HEXNAV_CLI, dir, {"oracle", "--map", map_file}, "[[0.1, 0.1, 0.9, 0.9], [0.5, 0.3, 0.9, 0.9]]");
+  CHECK(bad.code == 1);
+  CHECK_THAT(bad.err, Catch::Contains("query 1: start (0.5, 0.3) lies inside obstacle 0"));
+  const hexnav::test::Run shape = hexnav::test::run_program(HEXNAV_CLI, dir, {"oracle", "--map", map_file}, "[[0.1, 0.1]]");
+  CHECK(shape.code == 1);
+  CHECK_THAT(shape.err, Catch::Contains("query 0: expected [sx, sy, gx, gy]"));
+}
