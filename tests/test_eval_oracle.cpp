@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/parallel.h"
 #include "env/batch_env.h"
 #include "env/random_policy.h"
 #include "eval/oracle.h"
@@ -482,6 +483,21 @@ TEST_CASE("oracle: free_components separates courtyards and matches the planner"
   CHECK_THROWS_AS(OraclePlanner(map.geometry, std::vector<int32_t>{0}), Error);
 }
 
+TEST_CASE("oracle: the cache builds each map's planner once, from any thread", "[oracle]") {
+  const Map a = make_map({rect(0.375, 0.375, 0.625, 0.625)}, "square");
+  const Map b = make_map({rect(0, 0.46875, 1, 0.53125)}, "closed wall");
+  const OracleCache cache;
+  std::vector<std::shared_ptr<const OraclePlanner>> got(64);
+  parallel_for(64, 0, [&](int64_t i) { got[size_t(i)] = cache.get(i % 2, i % 2 ? b.geometry : a.geometry); });
+  CHECK(cache.size() == 2);
+  for (size_t i = 0; i < got.size(); ++i) CHECK(got[i] == got[i % 2]);
+  CHECK(got[0]->length({0.125, 0.5}, {0.875, 0.5}));
+  CHECK(!got[1]->length({0.5, 0.25}, {0.5, 0.75}));
+  CHECK(cache.get(1, a.geometry) == got[1]);  // the id decides
+  CHECK_THROWS_AS(cache.get(2, a.geometry, {0}), Error);
+  CHECK_THROWS_AS(cache.get(2, a.geometry), Error);  // a failed build stays failed
+}
+
 // ------------------------------------------------------------ random maps
 
 TEST_CASE("oracle: lengths equal an independent brute force on random maps of every family", "[oracle]") {
@@ -539,6 +555,24 @@ TEST_CASE("oracle: lengths equal an independent brute force on random maps of ev
         CHECK(disc >= std::max(0.0, dist(s, g) - kEps) - 1e-12);
         check_path(brute, *disc_paths[k], disc, true);
         CHECK(dist(disc_paths[k]->points.back(), g) <= kEps + 1e-12);
+        if (disc > 0) CHECK(dist(disc_paths[k]->points.back(), g) >= kEps - 1e-12);
+        // no longer than the way to any free point of the circle
+        if (k < 4) {
+          std::vector<OracleQuery> to_circle;
+          for (int i = 0; i < 48; ++i) {
+            const double angle = 2 * 3.14159265358979323846 * (i + 0.5) / 48;
+            const Vec2d q{g.x + kEps * std::cos(angle), g.y + kEps * std::sin(angle)};
+            try {
+              (void)oracle.length(q, q);
+              to_circle.push_back({s, q});
+            } catch (const Error&) {
+              // outside D, or in or on an obstacle
+            }
+          }
+          const std::vector<std::optional<double>> via = oracle.lengths(to_circle, to_point());
+          for (size_t i = 0; i < via.size(); ++i)
+            if (via[i]) CHECK(disc <= *via[i] + 1e-12);
+        }
       }
     }
   }

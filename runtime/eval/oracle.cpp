@@ -835,4 +835,35 @@ int64_t OraclePlanner::corner_count() const { return int64_t(m_graph->node_secto
 int64_t OraclePlanner::edge_count() const { return int64_t(m_graph->adjacency_node.size()) / 2; }
 int64_t OraclePlanner::vertex_count() const { return int64_t(m_graph->vertices.size()); }
 
+std::shared_ptr<const OraclePlanner> OracleCache::get(int64_t map_id, const ProcessedGeometry& geometry,
+                                                      const std::vector<int32_t>& components) const {
+  std::promise<std::shared_ptr<const OraclePlanner>> promise;
+  std::shared_future<std::shared_ptr<const OraclePlanner>> future;
+  bool build = false;
+  {
+    std::lock_guard<std::mutex> lock(m_mutex);
+    auto it = m_planners.find(map_id);
+    if (it == m_planners.end()) {
+      future = promise.get_future().share();
+      m_planners.emplace(map_id, future);
+      build = true;
+    } else {
+      future = it->second;
+    }
+  }
+  if (build) {
+    try {
+      promise.set_value(std::make_shared<const OraclePlanner>(geometry, components, m_build_threads));
+    } catch (...) {
+      promise.set_exception(std::current_exception());
+    }
+  }
+  return future.get();
+}
+
+int64_t OracleCache::size() const {
+  std::lock_guard<std::mutex> lock(m_mutex);
+  return int64_t(m_planners.size());
+}
+
 }  // namespace hexnav

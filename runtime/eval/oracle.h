@@ -16,9 +16,12 @@
 // exact (predicates over the input doubles, rational arithmetic for the
 // points where a leg meets the goal circle); lengths are doubles.
 #include <cstdint>
+#include <future>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "core/vec2.h"
@@ -85,6 +88,28 @@ class OraclePlanner {
 
  private:
   std::shared_ptr<const Graph> m_graph;
+};
+
+// Planners by map id, each built once, on first use: the graph of a map
+// lives as long as the cache (or a caller's shared_ptr). Thread-safe: a
+// caller asking for a map another thread is building waits for that build.
+class OracleCache {
+ public:
+  // build_threads: threads building one graph (0 = all cores); default 1,
+  // for callers that ask from many threads at once.
+  explicit OracleCache(int32_t build_threads = 1) : m_build_threads(build_threads) {}
+
+  // The planner of `map_id`, built from `geometry` on first use (later calls
+  // with the same id ignore `geometry`); `components` as OraclePlanner's.
+  // A build that threw throws again for every caller of that id.
+  std::shared_ptr<const OraclePlanner> get(int64_t map_id, const ProcessedGeometry& geometry,
+                                           const std::vector<int32_t>& components = {}) const;
+  int64_t size() const;
+
+ private:
+  int32_t m_build_threads;
+  mutable std::mutex m_mutex;
+  mutable std::unordered_map<int64_t, std::shared_future<std::shared_ptr<const OraclePlanner>>> m_planners;
 };
 
 }  // namespace hexnav
