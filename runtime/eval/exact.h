@@ -47,9 +47,10 @@ int compare_segment_distance(Vec2d p, Vec2d a, Vec2d b, double r);
 // Sign of (a1 - a0) . (b1 - b0), exactly.
 int dot_sign(Vec2d a0, Vec2d a1, Vec2d b0, Vec2d b1);
 
-// A point X = p0 + s (p1 - p0) whose parameter s = u + v sqrt(w) has rational
-// u, v, w (w >= 0): where a segment meets a circle. Its predicates are exact:
-// an interval filter first, then rational arithmetic.
+// A point X = p0 + s (p1 - p0), strictly between p0 and p1, whose parameter
+// s = u + v sqrt(w) has rational u, v, w (w >= 0): where a segment meets a
+// circle. Its predicates are exact: the signs at p0 and p1 where they agree,
+// an interval filter next, then rational arithmetic.
 class QuadraticPoint {
  public:
   // The point where the segment from `from` to `centre` enters the closed

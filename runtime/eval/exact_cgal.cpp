@@ -89,7 +89,7 @@ int dot_sign(Vec2d a0, Vec2d a1, Vec2d b0, Vec2d b1) {
 
 struct QuadraticPoint::Impl {
   Vec2d p0, p1;
-  Interval s_interval;  // encloses s
+  Interval s_interval;  // encloses s, 0 < s < 1
   // s = u + v sqrt(w), exact, computed when the interval cannot decide a
   // sign (a QuadraticPoint belongs to one query, so no two threads share it)
   mutable bool exact_ready = false;
@@ -136,6 +136,10 @@ void make_exact(const QuadraticPoint::Impl& m) {
 
 int QuadraticPoint::side(Vec2d p, Vec2d q) const {
   const Impl& m = *m_impl;
+  // orient(p, q, X) = (1 - s) orient(p, q, p0) + s orient(p, q, p1) with
+  // 0 < s < 1: unless the two signs are opposite, they decide.
+  const int s0 = orientation_sign(p, q, m.p0), s1 = orientation_sign(p, q, m.p1);
+  if (s0 == 0 || s1 == 0 || s0 == s1) return s0 != 0 ? s0 : s1;
   {
     CGAL::Protect_FPU_rounding<true> upward;
     const Interval o0 = orient_interval(p, q, m.p0), o1 = orient_interval(p, q, m.p1);

@@ -460,9 +460,9 @@ bool point_in_triangle_exact(Vec2d p, Vec2d a, Vec2d b, Vec2d c) {
 
 // Locates a query point, or throws naming `where`, `what` and the rule.
 Location locate(const Graph& g, Vec2d p, const std::string& where, const char* what) {
-  const std::string name = where + ": " + what + " " + point_text(p);
-  if (!std::isfinite(p.x) || !std::isfinite(p.y)) throw Error(name + " is not finite");
-  if (p.x < 0 || p.x > 1 || p.y < 0 || p.y > 1) throw Error(name + " lies outside D = [0,1]^2");
+  const auto error = [&](const std::string& rule) { return Error(where + ": " + what + " " + point_text(p) + " " + rule); };
+  if (!std::isfinite(p.x) || !std::isfinite(p.y)) throw error("is not finite");
+  if (p.x < 0 || p.x > 1 || p.y < 0 || p.y > 1) throw error("lies outside D = [0,1]^2");
   const int32_t cell = g.cell_of(p.y) * g.grid_side + g.cell_of(p.x);
   for (int32_t k = g.cell_offset[cell]; k < g.cell_offset[cell + 1]; ++k) {
     const int32_t t = g.cell_triangles[k];
@@ -474,7 +474,7 @@ Location locate(const Graph& g, Vec2d p, const std::string& where, const char* w
     for (int i = 0; i < 3; ++i) {
       if (g.vertex(tri.v[i]) == p) {
         if (g.vertex_on_obstacle[tri.v[i]])
-          throw Error(name + " lies on an obstacle's corner; the agent can never be there");
+          throw error("lies on an obstacle's corner; the agent can never be there");
         loc.start.sector = g.corner_sector[3 * t + i];
         return loc;
       }
@@ -485,7 +485,7 @@ Location locate(const Graph& g, Vec2d p, const std::string& where, const char* w
       if (orientation_sign(e0, e1, p) != 0) continue;
       const bool border = (e0.x == 0 && e1.x == 0) || (e0.x == 1 && e1.x == 1) || (e0.y == 0 && e1.y == 0) ||
                           (e0.y == 1 && e1.y == 1);
-      if (!border) throw Error(name + " lies on an obstacle's edge; the agent can never be there");
+      if (!border) throw error("lies on an obstacle's edge; the agent can never be there");
     }
     loc.start.triangle = t;
     return loc;
@@ -493,9 +493,9 @@ Location locate(const Graph& g, Vec2d p, const std::string& where, const char* w
   for (size_t k = 0; k < g.obstacle_triangles.size(); ++k) {
     const Triangle& t = g.obstacle_triangles[k];
     if (point_in_triangle_exact(p, to_double(t.a), to_double(t.b), to_double(t.c)))
-      throw Error(name + " lies inside obstacle " + std::to_string(g.obstacle_of_triangle[k]));
+      throw error("lies inside obstacle " + std::to_string(g.obstacle_of_triangle[k]));
   }
-  throw Error(name + " lies in no free triangle (a sliver the map's triangulation left out)");
+  throw error("lies in no free triangle (a sliver the map's triangulation left out)");
 }
 
 // The point a search ends at, and what it costs to get there from a source.
@@ -654,7 +654,12 @@ struct SearchResult {
 // A* over the corners from the start to the goal (point or disc), with the
 // Euclidean heuristic (to the disc: less the radius), consistent, so a
 // corner's distance is final when it is expanded. The goal is entered into
-// the queue as a candidate whenever a corner's last leg reaches it.
+// the queue as a candidate whenever a corner's last leg reaches it. The
+// start's legs are checked lazily: every corner enters the queue at its
+// straight-line distance, and the leg is walked only when that entry comes
+// first (the straight line is the least any path to it costs, so an entry
+// whose leg is free is the corner's distance; one whose leg is blocked is
+// dropped, and the corner may still be reached through others).
 SearchResult search(const Graph& g, const Location& start, Vec2d s, Vec2d goal, const DiscTargets* disc,
                     bool want_path) {
   SearchResult result;
@@ -668,25 +673,24 @@ SearchResult search(const Graph& g, const Location& start, Vec2d s, Vec2d goal, 
   std::vector<uint8_t> closed(n, 0);
   struct Entry {
     double f, d;
-    int32_t node;  // -1: the goal
+    int32_t node;         // -1: the goal
+    bool unchecked_leg;   // a straight leg from the start, not walked yet
     bool operator<(const Entry& o) const { return f > o.f; }
   };
   std::priority_queue<Entry> open;
   double goal_length = direct.length;
   int32_t goal_parent = -1;
   Vec2d goal_end = direct.end;
-  if (goal_length < kInf) open.push({goal_length, goal_length, -1});
+  if (goal_length < kInf) open.push({goal_length, goal_length, -1, false});
   if (goal_length > 0) {
+    const PointTarget from_s{s};
     for (int32_t j = 0; j < n; ++j) {
       const int32_t sj = g.node_sector[j];
       if (g.sectors[sj].component != start.component) continue;
       const Vec2d pj = g.node_position(j);
       const double d = distance(s, pj);
-      if (d + heuristic(pj) >= goal_length) continue;
-      const PointTarget to_j{pj, g.sectors[sj].vertex, sj, nullptr};
-      if (!tangent_at(g, sj, PointTarget{s}) || !walk(g, start.start, s, to_j).reached) continue;
-      dist[j] = d, parent[j] = -1;
-      open.push({d + heuristic(pj), d, j});
+      if (d + heuristic(pj) >= goal_length || !tangent_at(g, sj, from_s)) continue;
+      open.push({d + heuristic(pj), d, j, true});
     }
   }
   while (!open.empty()) {
@@ -696,7 +700,15 @@ SearchResult search(const Graph& g, const Location& start, Vec2d s, Vec2d goal, 
       if (e.d == goal_length) break;
       continue;
     }
-    if (closed[e.node] || e.d > dist[e.node]) continue;
+    if (closed[e.node]) continue;
+    if (e.unchecked_leg) {
+      const int32_t sj = g.node_sector[e.node];
+      const PointTarget to_j{g.node_position(e.node), g.sectors[sj].vertex, sj, nullptr};
+      if (e.d >= dist[e.node] || !walk(g, start.start, s, to_j).reached) continue;
+      dist[e.node] = e.d, parent[e.node] = -1;
+    } else if (e.d > dist[e.node]) {
+      continue;
+    }
     closed[e.node] = 1;
     const int32_t w = e.node;
     const Vec2d pw = g.node_position(w);
@@ -704,7 +716,7 @@ SearchResult search(const Graph& g, const Location& start, Vec2d s, Vec2d goal, 
         last_leg(g, Source{WalkStart{-1, g.node_sector[w]}, pw, g.node_sector[w]}, goal, disc, goal_length - dist[w]);
     if (dist[w] + leg.length < goal_length) {
       goal_length = dist[w] + leg.length, goal_parent = w, goal_end = leg.end;
-      open.push({goal_length, goal_length, -1});
+      open.push({goal_length, goal_length, -1, false});
     }
     for (int64_t k = g.adjacency_offset[w]; k < g.adjacency_offset[w + 1]; ++k) {
       const int32_t j = g.adjacency_node[k];
@@ -713,7 +725,7 @@ SearchResult search(const Graph& g, const Location& start, Vec2d s, Vec2d goal, 
       const Vec2d pj = g.node_position(j);
       if (d + heuristic(pj) >= goal_length) continue;
       dist[j] = d, parent[j] = w;
-      open.push({d + heuristic(pj), d, j});
+      open.push({d + heuristic(pj), d, j, false});
     }
   }
   result.length = goal_length;
