@@ -177,13 +177,28 @@ QuadraticPoint QuadraticPoint::radial(Vec2d from, Vec2d centre, double r) {
 }
 
 std::vector<QuadraticPoint> QuadraticPoint::circle_crossings(Vec2d e0, Vec2d e1, Vec2d centre, double r) {
+  std::vector<QuadraticPoint> out;
+  {
+    // A crossing needs the segment's nearest point within r of the centre
+    // and a farthest point (an endpoint) beyond r; in double, with a margin
+    // far above the rounding of these few operations (coordinates in D:
+    // each difference is off by at most 1.2e-16, so a squared distance d^2
+    // by less than 1e-15 d + 1e-30).
+    const double dx = e1.x - e0.x, dy = e1.y - e0.y, fx = e0.x - centre.x, fy = e0.y - centre.y;
+    const double len2 = dx * dx + dy * dy;
+    const double t = len2 > 0 ? std::min(1.0, std::max(0.0, -(dx * fx + dy * fy) / len2)) : 0.0;
+    const double nx = fx + t * dx, ny = fy + t * dy;
+    const double near2 = nx * nx + ny * ny;
+    const double far2 = std::max(fx * fx + fy * fy, (fx + dx) * (fx + dx) + (fy + dy) * (fy + dy));
+    const double r2 = r * r, margin = 1e-9 * (r2 + far2) + 1e-14 * std::sqrt(far2) + 1e-28;
+    if (near2 > r2 + margin || far2 < r2 - margin) return out;
+  }
   const Q dx = Q(e1.x) - Q(e0.x), dy = Q(e1.y) - Q(e0.y);
   const Q fx = Q(e0.x) - Q(centre.x), fy = Q(e0.y) - Q(centre.y);
   const Q alpha = dx * dx + dy * dy;
   const Q beta = dx * fx + dy * fy;
   const Q gamma = fx * fx + fy * fy - Q(r) * Q(r);
   const Q disc = beta * beta - alpha * gamma;
-  std::vector<QuadraticPoint> out;
   if (sign_of(disc) <= 0 || CGAL::is_zero(alpha)) return out;  // no crossing, or a tangent point
   const Q u = -beta / alpha;
   for (int root = 0; root < 2; ++root) {
