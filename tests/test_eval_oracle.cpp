@@ -693,3 +693,47 @@ TEST_CASE("oracle: hexnav oracle prints lengths, null where no path, and draws p
   CHECK(shape.code == 1);
   CHECK_THAT(shape.err, Catch::Contains("query 0: expected [sx, sy, gx, gy]"));
 }
+
+TEST_CASE("oracle: on touching squares, with ends on a dyadic grid, lengths equal the brute force", "[oracle]") {
+  // a checkerboard (squares touching at corners: pinch points everywhere),
+  // a row of squares sharing edges and one touching D's border at a corner;
+  // ends on a 1/32 grid make legs run along edges and through corners
+  std::vector<Polygon> squares;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      if ((i + j) % 2 == 0 && !(i == 1 && j == 3)) squares.push_back(rect(0.125 + 0.125 * i, 0.125 + 0.125 * j, 0.25 + 0.125 * i, 0.25 + 0.125 * j));
+  for (int i = 0; i < 3; ++i) squares.push_back(rect(0.5 + 0.125 * i, 0.75, 0.625 + 0.125 * i, 0.8125));
+  Polygon diamond;
+  diamond.outer = {{1, 0.375}, {0.875, 0.5}, {0.75, 0.375}, {0.875, 0.25}};
+  squares.push_back(diamond);
+  const Map map = make_map(squares, "touching squares");
+  const BruteMap brute = brute_map(map);
+  const std::vector<std::vector<int>> visibility = vertex_visibility(brute);
+  const OraclePlanner oracle(map.geometry);
+  std::mt19937_64 rng(3);
+  std::uniform_int_distribution<int> grid(0, 32);
+  int compared = 0, unreachable = 0;
+  for (int k = 0; k < 400 && compared < 120; ++k) {
+    const Vec2d s{grid(rng) / 32.0, grid(rng) / 32.0}, g{grid(rng) / 32.0, grid(rng) / 32.0};
+    try {
+      (void)oracle.length(s, s);
+      (void)oracle.length(g, g);
+    } catch (const Error&) {
+      continue;  // in or on an obstacle
+    }
+    INFO("(" << s.x << ", " << s.y << ") -> (" << g.x << ", " << g.y << ")");
+    const double expected = brute_force_length(brute, visibility, s, g);
+    const std::optional<OraclePath> p = oracle.path(s, g, to_point());
+    ++compared;
+    if (expected == kInf) {
+      ++unreachable;
+      CHECK(!p);
+      continue;
+    }
+    REQUIRE(p);
+    CHECK(p->length == Approx(expected).epsilon(1e-9).margin(1e-12));
+    check_path(brute, *p, p->length, false);
+  }
+  CHECK(compared >= 100);
+  CHECK(unreachable >= 1);  // the checkerboard's enclosed cells
+}
