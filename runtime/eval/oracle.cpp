@@ -97,8 +97,8 @@ Mesh build_mesh(const ProcessedGeometry& geometry) {
   return mesh;
 }
 
-std::vector<int32_t> component_labels(const Mesh& mesh) {
-  const int32_t n = int32_t(mesh.triangles.size());
+std::vector<int32_t> component_labels(const std::vector<FreeTriangle>& triangles) {
+  const int32_t n = int32_t(triangles.size());
   std::vector<int32_t> label(n, -1);
   int32_t next = 0;
   std::vector<int32_t> stack;
@@ -109,7 +109,7 @@ std::vector<int32_t> component_labels(const Mesh& mesh) {
     while (!stack.empty()) {
       const int32_t t = stack.back();
       stack.pop_back();
-      for (int32_t nb : mesh.triangles[t].nb)
+      for (int32_t nb : triangles[t].nb)
         if (nb >= 0 && label[nb] < 0) label[nb] = next, stack.push_back(nb);
     }
     ++next;
@@ -120,7 +120,7 @@ std::vector<int32_t> component_labels(const Mesh& mesh) {
 }  // namespace
 
 std::vector<int32_t> free_components(const ProcessedGeometry& geometry) {
-  return component_labels(build_mesh(geometry));
+  return component_labels(build_mesh(geometry).triangles);
 }
 
 struct OraclePlanner::Graph {
@@ -781,11 +781,7 @@ OraclePlanner::OraclePlanner(const ProcessedGeometry& geometry, std::vector<int3
   g->triangles = std::move(mesh.triangles);
   g->obstacle_triangles = geometry.obstacle_triangles;
   g->obstacle_of_triangle = geometry.obstacle_of_triangle;
-  if (components.empty()) {
-    Mesh view;
-    view.triangles = g->triangles;
-    components = component_labels(view);
-  }
+  if (components.empty()) components = component_labels(g->triangles);
   if (components.size() != g->triangles.size())
     throw Error("oracle: " + std::to_string(components.size()) + " component labels for " +
                 std::to_string(g->triangles.size()) + " free triangles");
