@@ -4,6 +4,8 @@
 #include <CGAL/Exact_rational.h>
 #include <CGAL/Interval_nt.h>
 
+#include <algorithm>
+
 #include "eval/exact.h"
 
 namespace hexnav::eval {
@@ -59,8 +61,10 @@ int compare_distance(Vec2d a, Vec2d b, double r) {
     const double dx = a.x - b.x, dy = a.y - b.y;
     const double d2 = dx * dx + dy * dy, r2 = r * r;
     const double bound = 1e-15 * (d2 + r2);
-    if (d2 - r2 > bound) return 1;
-    if (d2 - r2 < -bound) return -1;
+    if (d2 + r2 > 1e-280) {  // no underflow in the squares
+      if (d2 - r2 > bound) return 1;
+      if (d2 - r2 < -bound) return -1;
+    }
   }
   return sign_of(squared_distance(a, b) - Q(r) * Q(r));
 }
