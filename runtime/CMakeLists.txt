@@ -64,3 +64,9 @@ if(HEXNAV_TORCH)
   target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime
                         PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
 endif()
+
+# eval: the oracle planner (exact shortest paths through the free space).
+# CGAL stays inside eval/exact_cgal.cpp.
+file(GLOB hexnav_eval_sources CONFIGURE_DEPENDS eval/*.cpp)
+add_library(hexnav_eval STATIC ${hexnav_eval_sources})
+target_link_libraries(hexnav_eval PUBLIC hexnav_maps PRIVATE hexnav_flags OpenMP::OpenMP_CXX CGAL::CGAL)

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "inspect_commands.h"
 #include "maps_command.h"
+#include "oracle_command.h"
 #if defined(HEXNAV_WITH_TRAIN)
 #include "train_command.h"
 #endif
@@ -21,6 +22,7 @@ int main(int argc, char** argv) {
   hexnav::cli::Action action;
   hexnav::cli::add_maps_command(app, &action);
   hexnav::cli::add_inspect_commands(app, &action);
+  hexnav::cli::add_oracle_command(app, &action);
 #if defined(HEXNAV_WITH_TRAIN)
   hexnav::cli::add_train_command(app, &action);
 #endif
