@@ -307,7 +307,7 @@ const std::vector<std::string>& observation_setting_names() {
 const std::vector<std::string>& env_setting_names() {
   static const std::vector<std::string> names = {
       "num_envs", "device", "obs", "generators", "budget", "regime", "seed", "bounded_seeds", "seed_base", "map_stream", "rank", "map_store_bytes",
-      "pool_size", "refresh_steps", "num_threads", "generator_threads", "fixed_difficulty", "alpha", "epsilon",
+      "pool_size", "refresh_steps", "num_threads", "generator_threads", "memory_limit_bytes", "fixed_difficulty", "alpha", "epsilon",
       "t_max", "tries_per_level", "s", "R", "M", "K_cell", "K", "n_max", "G", "P", "rho", "static_resolution",
       "observe_on_step", "maps"};
   return names;
@@ -415,6 +415,8 @@ EnvSettings env_settings_from(const nb::kwargs& kwargs) {
       c.rank = int32_setting(value, name);
     } else if (name == "map_store_bytes") {
       c.map_store_bytes = int64_t(uint64_setting(value, name));
+    } else if (name == "memory_limit_bytes") {
+      c.memory_limit_bytes = int_setting(value, name, 0, INT64_MAX);
     } else if (name == "pool_size") {
       c.pool_size = int32_setting(value, name);
     } else if (name == "refresh_steps") {
@@ -475,6 +477,7 @@ nb::dict config_dict(const EnvConfig& c) {
   d["map_stream"] = c.map_stream == MapStream::training ? "training" : "held-out";
   d["rank"] = c.rank;
   d["map_store_bytes"] = c.map_store_bytes;
+  d["memory_limit_bytes"] = c.memory_limit_bytes;
   d["pool_size"] = c.pool_size;
   d["refresh_steps"] = c.refresh_steps;
   d["num_threads"] = c.num_threads;
@@ -723,7 +726,14 @@ nb::dict buffers(PyBatchEnv& self) {
   for (const BufferView& v : self.views()) {
     std::vector<size_t> shape(v.shape.begin(), v.shape.end());
     nb::object array;
-    if (v.device == DeviceKind::cpu) {
+    if (v.device == DeviceKind::cpu && v.name.rfind("state/", 0) == 0) {
+      // the state is written only by the environment: a slot or position
+      // written from Python would be read by the next step (set_state is the
+      // validated way in)
+      nb::ndarray<nb::numpy, nb::ro> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                                       nb::device::cpu::value, 0);
+      array = a.cast(nb::rv_policy::reference);
+    } else if (v.device == DeviceKind::cpu) {
       nb::ndarray<nb::numpy> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
                                nb::device::cpu::value, 0);
       array = a.cast(nb::rv_policy::reference);

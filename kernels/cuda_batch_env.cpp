@@ -17,6 +17,7 @@
 #include "cuda_backend.h"
 #include "cuda_check.h"
 #include "env/map_pool.h"
+#include "env/memory_budget.h"
 #include "env_step.h"
 #include "map_bank.h"
 #include "obs/cpu_obs.h"
@@ -535,6 +536,16 @@ std::unique_ptr<BatchEnv> make_cuda_batch_env(const EnvConfig& config) {
   if (cuda_device_count() == 0) {
     throw Error("device cuda was asked for, but no CUDA device answers (no GPU, or no driver); use device cpu");
   }
+  // the device part of the memory estimate, before the backend allocates anything
+  int device = 0;
+  size_t free_bytes = 0, total_bytes = 0;
+  HEXNAV_CUDA_CHECK(cudaGetDevice(&device));
+  HEXNAV_CUDA_CHECK(cudaMemGetInfo(&free_bytes, &total_bytes));
+  const bool given = config.memory_limit_bytes > 0;
+  check_memory_estimate(estimate_memory(config).device_bytes,
+                        given ? config.memory_limit_bytes : int64_t(total_bytes / 2), estimate_memory(config), config,
+                        "device " + std::to_string(device),
+                        given ? "as given" : "the default: half the device's memory");
   return std::make_unique<CudaBatchEnv>(config);
 }
 

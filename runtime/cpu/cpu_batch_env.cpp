@@ -32,6 +32,29 @@ void check_actions(const float* actions, int32_t B) {
   }
 }
 
+// Rejects, before any state changes, an environment whose state a caller
+// wrote out of range through the state buffers (a pool slot that does not
+// exist, a non-finite position or goal): `what` is the call that reads it.
+void check_env_state(const EnvArrays& s, int32_t B, int32_t pool_size, const char* what) {
+  for (int32_t e = 0; e < B; ++e) {
+    const int32_t slot = s.map_slot[e];
+    const Vec2 x = s.position[e], g = s.goal[e];
+    std::ostringstream msg;
+    if (slot < 0 || slot >= pool_size) {
+      msg << what << ": environment " << e << ": state/map_slot = " << slot << " is not a pool slot (must be in [0, "
+          << pool_size << "))";
+    } else if (!(std::isfinite(x.x) && std::isfinite(x.y))) {
+      msg << what << ": environment " << e << ": state/position = (" << x.x << ", " << x.y << ") is not finite";
+    } else if (!(std::isfinite(g.x) && std::isfinite(g.y))) {
+      msg << what << ": environment " << e << ": state/goal = (" << g.x << ", " << g.y << ") is not finite";
+    } else {
+      continue;
+    }
+    msg << "; the state buffers are the environment's own: change state with set_state";
+    throw Error(msg.str());
+  }
+}
+
 // Rejects a state observe_states cannot observe, before anything is written.
 void check_states(const MapStore& store, const int32_t* map_ids, const Vec2* positions, const Vec2* goals,
                   int64_t n) {
@@ -91,6 +114,7 @@ class CpuBatchEnv final : public BatchEnv {
   void step(const float* actions) override {
     const int32_t B = m_config.num_envs;
     check_actions(actions, B);
+    check_env_state(m_s, B, m_pool.size(), "step");
     if (m_refresh_due) {
       // at the start of the next step, so the last step's final states keep their maps until then
       attach_slots(m_pool.refresh(slots_in_use(m_s.map_slot, B, m_pool.size())));
@@ -116,6 +140,7 @@ class CpuBatchEnv final : public BatchEnv {
   }
 
   void observe() override {
+    check_env_state(m_s, m_config.num_envs, m_pool.size(), "observe");
     observe_rows(m_config.num_envs, m_s.position, m_s.goal, m_obs_outputs, [&](int64_t e) {
       const int32_t slot = m_s.map_slot[e];
       return std::make_pair(&m_views[size_t(slot)], m_pool.raster(slot));

@@ -58,7 +58,12 @@ struct EnvConfig {
   int32_t num_envs = 1;         // B
   uint64_t seed = 0;
   Backend backend = Backend::cpu;
-  int32_t num_threads = 0;      // CPU backend: 0 = all cores
+  int32_t num_threads = 0;      // CPU backend: 0 = all cores; at most kThreadsPerCore x the cores
+  // Bound on the memory the configuration is estimated to need
+  // (env/memory_budget.h: buffers, pool and maps), checked before anything is
+  // allocated, in bytes. 0: half the machine's physical memory for the host
+  // part and, on CUDA, half the device's memory for the device part.
+  int64_t memory_limit_bytes = 0;
 
   TaskConfig task;
   ResetConfig reset;
@@ -81,7 +86,7 @@ struct EnvConfig {
   int32_t rank = 0;                   // data-parallel rank in [0, 256): its own map stream
   int32_t pool_size = 4096;           // unbounded: maps resident at once
   int32_t refresh_steps = 64;         // unbounded: used maps replaced every this many steps
-  int32_t generator_threads = 0;      // unbounded: host threads generating ahead, 0 = all cores
+  int32_t generator_threads = 0;      // host threads generating maps, 0 = all cores; at most kThreadsPerCore x the cores
   // Bound on the host bytes of the maps the map store holds (the pool's and
   // those other holders pin, env/map_store.h); 0: no bound.
   int64_t map_store_bytes = 0;
@@ -100,8 +105,21 @@ constexpr uint64_t kHeldOutSeedBase = uint64_t(1) << 63;
 // Throws hexnav::Error for a training seed >= kMaxStreamSeed.
 uint64_t stream_map_seed(const EnvConfig& config, uint64_t seed, int64_t n);
 
+// Caps on sizes that hold whatever the memory (the memory estimate bounds
+// the rest: num_envs, pool_size, bounded_seeds, static_resolution).
+constexpr int32_t kMaxCellsKept = 4096;          // HEX M
+constexpr int32_t kMaxTrianglesPerCell = 4096;   // HEX K_cell
+constexpr int32_t kMaxTrisTriangles = 1 << 20;   // TRIS N_max
+constexpr int32_t kMaxRasterSide = 4096;         // RASTER G and P
+constexpr int32_t kMaxStaticResolution = 8192;   // RASTER static_resolution
+constexpr int32_t kMaxTriesPerLevel = 1 << 16;   // reset sampler tries per level
+
 // Throws hexnav::Error naming the first impossible setting (M < 1, s <= 0,
-// K_cell < 1, R < 0, an empty or unknown generator list, ...).
+// K_cell < 1, R < 0, an empty or unknown generator list, a size over its
+// cap, more threads than kThreadsPerCore x the cores, ...), then, before
+// anything is allocated, where the estimated host memory
+// (env/memory_budget.h) is over memory_limit_bytes: the message names the
+// setting that drives the estimate, the estimate and the limit.
 void validate_config(const EnvConfig& config);
 
 }  // namespace hexnav

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <climits>
+#include <system_error>
 
 #include "core/error.h"
 #include "maps/generators.h"
@@ -29,6 +30,13 @@ StoredMap stored_map_of(const Map& map, const EnvConfig& config) {
     s.raster = std::make_shared<const RasterStatics>(compute_raster_statics(view_of(*s.map), config.raster));
   }
   return s;
+}
+
+// std::thread's failure to start one (std::system_error) as hexnav::Error.
+[[noreturn]] void thread_start_failed(int32_t started, int32_t wanted, const std::system_error& e) {
+  throw Error("map generation: could not start generator thread " + std::to_string(started + 1) + " of " +
+              std::to_string(wanted) + " (generator_threads): " + e.what() +
+              "; lower generator_threads or raise the process's thread and memory limits");
 }
 
 StoredMap build_map(const EnvConfig& config, const std::string& generator, uint64_t seed) {
@@ -81,7 +89,13 @@ MapPool::MapPool(const EnvConfig& config, std::shared_ptr<MapStore> store)
       }
     };
     std::vector<std::thread> pool;
-    for (int32_t t = 1; t < threads; ++t) pool.emplace_back(work);
+    try {
+      for (int32_t t = 1; t < threads; ++t) pool.emplace_back(work);
+    } catch (const std::system_error& e) {
+      next.store(int64_t(m_slots.size()));  // the started threads stop at their current map
+      for (auto& t : pool) t.join();
+      thread_start_failed(int32_t(pool.size()) + 1, threads, e);
+    }
     work();
     for (auto& t : pool) t.join();
     if (!failure.empty()) throw Error("bounded map pool: " + failure);
@@ -95,8 +109,12 @@ MapPool::MapPool(const EnvConfig& config, std::shared_ptr<MapStore> store)
   m_slots.resize(size_t(config.pool_size));
   m_stream_seed = config.seed;
   restart_stream(config.seed);
-  for (int32_t t = 0; t < threads; ++t) m_workers.emplace_back([this] { worker(); });
   try {
+    try {
+      for (int32_t t = 0; t < threads; ++t) m_workers.emplace_back([this] { worker(); });
+    } catch (const std::system_error& e) {
+      thread_start_failed(int32_t(m_workers.size()), threads, e);
+    }
     fill_from_stream();
   } catch (...) {
     {

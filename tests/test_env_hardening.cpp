@@ -1,0 +1,230 @@
+// Issue 14: every size bounded before it is allocated, thread counts capped
+// and a failed thread start an error, and state written from outside the
+// environment refused by the step instead of crashing it.
+#include <catch2/catch.hpp>
+
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "env/batch_env.h"
+#include "env/map_pool.h"
+#include "env/memory_budget.h"
+#include "maps/map.h"
+
+using namespace hexnav;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::shared_ptr<const Map> open_map() {
+  Polygon square;
+  square.outer = {{0.9, 0.9}, {0.95, 0.9}, {0.95, 0.95}, {0.9, 0.95}};
+  return std::make_shared<const Map>(make_map({square}, "open test map"));
+}
+
+EnvConfig small_bounded(int32_t B) {
+  EnvConfig c;
+  c.num_envs = B;
+  c.regime = Regime::bounded;
+  c.bounded_seeds = 2;
+  c.budget = Budget{6, 10};
+  return c;
+}
+
+// make_batch_env(c) throws hexnav::Error within a second, its message holding every part.
+void require_refused_at_once(const EnvConfig& c, const std::vector<std::string>& parts) {
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    make_batch_env(c);
+    FAIL("no error");
+  } catch (const Error& e) {
+    INFO(e.what());
+    for (const std::string& p : parts) CHECK_THAT(e.what(), Catch::Contains(p));
+  }
+  CHECK(seconds_since(t0) < 1.0);
+}
+
+}  // namespace
+
+TEST_CASE("sizes whose estimated memory passes the limit are refused at once, naming the setting, the estimate and the limit",
+          "[env][hardening][memory]") {
+  SECTION("num_envs = 10^9") {
+    EnvConfig c = small_bounded(1000000000);
+    require_refused_at_once(c, {"num_envs = 1000000000", "estimated", "host memory", "memory_limit_bytes = ",
+                                "half the machine's physical memory"});
+  }
+  SECTION("pool_size = 10^8") {
+    EnvConfig c;
+    c.pool_size = 100000000;
+    require_refused_at_once(c, {"pool_size = 100000000", "maps of about", "memory_limit_bytes"});
+  }
+  SECTION("bounded_seeds = 2^29 of two generators") {
+    EnvConfig c = small_bounded(1);
+    c.bounded_seeds = 1 << 29;
+    require_refused_at_once(c, {"bounded_seeds = 536870912 (x 2 generators)", "memory_limit_bytes"});
+  }
+  SECTION("a raster static grid of 8192^2 per map over a pool of 4096") {
+    EnvConfig c;
+    c.obs = ObsKind::raster;
+    c.raster.static_resolution = 8192;
+    require_refused_at_once(c, {"pool_size = 4096", "memory_limit_bytes"});
+  }
+  SECTION("a pool of 10^5 maps under a given limit of 1 GiB") {
+    EnvConfig c;
+    c.pool_size = 100000;
+    c.memory_limit_bytes = int64_t(1) << 30;
+    require_refused_at_once(c, {"pool_size = 100000", "memory_limit_bytes = 1073741824 bytes", "as given"});
+  }
+}
+
+TEST_CASE("the memory limit is a setting: an estimate just under it builds, just over it is refused",
+          "[env][hardening][memory]") {
+  EnvConfig c = small_bounded(16);
+  const MemoryEstimate e = estimate_memory(c);
+  REQUIRE(e.host_bytes() > 0);
+  c.memory_limit_bytes = int64_t(e.host_bytes()) + 1;
+  CHECK_NOTHROW(make_batch_env(c));
+  c.memory_limit_bytes = int64_t(e.host_bytes() * 0.99);
+  CHECK_THROWS_WITH(make_batch_env(c), Catch::Contains("memory_limit_bytes = " + std::to_string(c.memory_limit_bytes)));
+  c.memory_limit_bytes = -1;
+  CHECK_THROWS_WITH(make_batch_env(c), Catch::Contains("memory_limit_bytes = -1 must be >= 0"));
+}
+
+TEST_CASE("the map estimate covers what the map store holds for every generator, HEX and RASTER",
+          "[env][hardening][memory]") {
+  for (ObsKind obs : {ObsKind::hex, ObsKind::raster}) {
+    EnvConfig c = small_bounded(2);
+    c.generators = generator_names();
+    c.budget = Budget{};  // complex
+    c.bounded_seeds = 3;
+    c.obs = obs;
+    auto env = make_batch_env(c);
+    const MapStoreStats s = env->map_store().stats();
+    const MemoryEstimate e = estimate_memory(c);
+    INFO("store " << s.bytes << " bytes for " << s.maps << " maps, estimate " << e.map_bytes);
+    CHECK(e.maps == double(s.maps));
+    CHECK(double(s.bytes) <= e.map_bytes);
+    CHECK(e.map_bytes <= 4.0 * double(s.bytes) + 1e6);  // an estimate, not a wild overcharge
+  }
+}
+
+TEST_CASE("sizes over their caps are refused with the cap", "[env][hardening][memory]") {
+  struct Case {
+    const char* message;
+    void (*apply)(EnvConfig&);
+  };
+  const Case cases[] = {
+      {"M = 1000000 must be <= 4096", [](EnvConfig& c) { c.hex.M = 1000000; }},
+      {"K_cell = 4097 must be <= 4096", [](EnvConfig& c) { c.hex.K_cell = 4097; }},
+      {"N_max = 2000000 must be <= 1048576", [](EnvConfig& c) { c.tris.n_max = 2000000; }},
+      {"G = 5000 must be <= 4096", [](EnvConfig& c) { c.raster.G = 5000; }},
+      {"P = 2147483647 must be <= 4096", [](EnvConfig& c) { c.raster.P = INT32_MAX; }},
+      {"static_resolution = 10000 must be <= 8192", [](EnvConfig& c) { c.raster.static_resolution = 10000; }},
+      {"tries_per_level = 1000000000 must be <= 65536", [](EnvConfig& c) { c.reset.tries_per_level = 1000000000; }},
+  };
+  for (const Case& k : cases) {
+    EnvConfig c = small_bounded(1);
+    k.apply(c);
+    INFO(k.message);
+    require_refused_at_once(c, {k.message});
+  }
+}
+
+TEST_CASE("thread counts beyond 4x the cores are refused", "[env][hardening][threads]") {
+  const int32_t cap = kThreadsPerCore * core_count();
+  for (int32_t n : {cap + 1, 1000, 1000000}) {
+    EnvConfig c = small_bounded(1);
+    c.num_threads = n;
+    require_refused_at_once(c, {"num_threads = " + std::to_string(n) + " must be <= " + std::to_string(cap)});
+    c.num_threads = 0;
+    c.generator_threads = n;
+    require_refused_at_once(c, {"generator_threads = " + std::to_string(n) + " must be <= " + std::to_string(cap)});
+  }
+  EnvConfig c = small_bounded(1);
+  c.num_threads = cap;
+  c.generator_threads = cap;
+  CHECK_NOTHROW(make_batch_env(c));
+}
+
+TEST_CASE("a generator thread that cannot start is a hexnav::Error, not an abort", "[env][hardening][threads]") {
+  // In a child process whose address space is capped just above its current
+  // size, the generator threads' stacks (8 MiB each) cannot all be mapped.
+  for (Regime regime : {Regime::bounded, Regime::unbounded}) {
+    std::fflush(nullptr);
+    const pid_t pid = fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      EnvConfig c = small_bounded(1);
+      c.regime = regime;
+      c.pool_size = 8;
+      c.bounded_seeds = 64;
+      c.generator_threads = kThreadsPerCore * core_count() < 16 ? 16 : kThreadsPerCore * core_count();
+      auto store = std::make_shared<MapStore>();
+      long pages = 0;
+      if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+        if (std::fscanf(f, "%ld", &pages) != 1) pages = 0;
+        std::fclose(f);
+      }
+      const rlim_t cap = rlim_t(pages) * rlim_t(sysconf(_SC_PAGE_SIZE)) + (rlim_t(20) << 20);
+      const rlimit limit{cap, cap};
+      if (pages == 0 || setrlimit(RLIMIT_AS, &limit) != 0) _exit(4);
+      try {
+        MapPool pool(c, store);
+        _exit(3);  // every thread started: the cap did not bite
+      } catch (const Error& e) {
+        _exit(std::string(e.what()).find("could not start generator thread") != std::string::npos ? 0 : 1);
+      } catch (...) {
+        _exit(2);
+      }
+    }
+    int status = 0;
+    REQUIRE(waitpid(pid, &status, 0) == pid);
+    INFO("regime " << (regime == Regime::bounded ? "bounded" : "unbounded") << ", status " << status);
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+  }
+}
+
+TEST_CASE("a state written out of range through the state buffers is refused by step and observe, naming the environment",
+          "[env][hardening][state]") {
+  EnvConfig c;
+  c.num_envs = 4;
+  c.maps = {open_map(), open_map()};
+  c.obs = ObsKind::hex;
+  c.reset.fixed_difficulty = 0.0f;
+  auto env = make_batch_env(c);
+  auto* slot = static_cast<int32_t*>(env->buffer("state/map_slot").data);
+  auto* position = static_cast<float*>(env->buffer("state/position").data);
+  auto* goal = static_cast<float*>(env->buffer("state/goal").data);
+  std::vector<float> actions(8, 0.1f);
+  const int32_t good_slot = slot[2];
+  for (int32_t bad : {1000000, -1, 2}) {
+    slot[2] = bad;
+    CHECK_THROWS_WITH(env->step(actions.data()),
+                      Catch::Contains("environment 2: state/map_slot = " + std::to_string(bad) +
+                                      " is not a pool slot (must be in [0, 2))"));
+    CHECK_THROWS_WITH(env->observe(), Catch::Contains("observe: environment 2"));
+  }
+  slot[2] = good_slot;
+  const float x = position[2];
+  position[2] = std::nanf("");
+  CHECK_THROWS_WITH(env->step(actions.data()), Catch::Contains("environment 1: state/position = (nan"));
+  position[2] = x;
+  const float gy = goal[7];
+  goal[7] = INFINITY;
+  CHECK_THROWS_WITH(env->step(actions.data()), Catch::Contains("environment 3: state/goal"));
+  goal[7] = gy;
+  CHECK_NOTHROW(env->step(actions.data()));
+}
