@@ -168,8 +168,38 @@ nb::list obstacles_of(const Map& m) {
 }
 
 // One ring from an array-like of shape [n, 2].
+// Coordinates are numbers: NumPy would read True as 1 and "0.1" as 0.1.
+void check_coordinates(nb::handle obj, nb::handle np, const std::string& where) {
+  if (nb::isinstance(obj, np.attr("ndarray"))) {
+    const std::string kind = nb::cast<std::string>(obj.attr("dtype").attr("kind"));
+    if (kind != "f" && kind != "i" && kind != "u") {
+      fail(where + ": vertices must be numbers, got an array of dtype " + repr_of(obj.attr("dtype")));
+    }
+    return;
+  }
+  if (!nb::hasattr(obj, "__iter__") || nb::isinstance<nb::str>(obj)) return;  // ascontiguousarray says what it is
+  size_t i = 0;
+  for (nb::handle vertex : obj) {
+    if (nb::hasattr(vertex, "__iter__") && !nb::isinstance<nb::str>(vertex) && !nb::isinstance<nb::bytes>(vertex)) {
+      size_t k = 0;
+      for (nb::handle x : vertex) {
+        const bool is_bool = PyBool_Check(x.ptr()) || nb::isinstance(x, np.attr("bool_"));
+        const bool is_number = !is_bool && (PyLong_Check(x.ptr()) || PyFloat_Check(x.ptr()) ||
+                                            nb::isinstance(x, np.attr("number")));
+        if (!is_number) {
+          fail(where + ", vertex " + std::to_string(i) + ": " + (k == 0 ? "x" : "y") + " = " + repr_of(x) +
+               " is a " + type_name_of(x) + ", not a number");
+        }
+        ++k;
+      }
+    }
+    ++i;
+  }
+}
+
 Ring ring_from(nb::handle obj, const std::string& where) {
   nb::object np = nb::module_::import_("numpy");
+  check_coordinates(obj, np, where);
   nb::object arr;
   try {
     arr = np.attr("ascontiguousarray")(obj, "dtype"_a = np.attr("float64"));
@@ -508,6 +538,9 @@ nb::dict config_dict(const EnvConfig& c) {
 nb::dict observe(PyMap& map, nb::handle agent, nb::handle goal, nb::handle obs, const nb::kwargs& kwargs) {
   EnvConfig c;
   c.obs = obs_kind_of(obs);
+  c.regime = Regime::bounded;  // one map, no pool: the memory estimate counts only it
+  c.bounded_seeds = 1;
+  c.generators = {c.generators.front()};
   for (auto [key, value] : kwargs) {
     const std::string name = nb::str(key).c_str();
     if (!apply_observation_setting(c, name, value)) {
@@ -545,6 +578,23 @@ nb::dict observe(PyMap& map, nb::handle agent, nb::handle goal, nb::handle obs, 
   }
   const Vec2* agents = reinterpret_cast<const Vec2*>(a.data());
   const Vec2* goals = reinterpret_cast<const Vec2*>(g.data());
+  // as the CLI's observe: finite points inside D = [0, 1]^2
+  auto check_point = [&](const Vec2* p, size_t count, const char* what) {
+    for (size_t i = 0; i < count; ++i) {
+      const Vec2 q = p[i];
+      const std::string name = std::string(what) + (batched || count > 1 ? "[" + std::to_string(i) + "]" : "");
+      std::ostringstream v;
+      v << "(" << q.x << ", " << q.y << ")";
+      if (!(std::isfinite(q.x) && std::isfinite(q.y))) {
+        fail("observe: " + name + " = " + v.str() + " is not finite (as float32)");
+      }
+      if (!(q.x >= 0.0f && q.x <= 1.0f && q.y >= 0.0f && q.y <= 1.0f)) {
+        fail("observe: " + name + " = " + v.str() + " is outside D = [0, 1]^2");
+      }
+    }
+  };
+  check_point(agents, n, "agent");
+  check_point(goals, goal_shared ? 1 : n, "goal");
 
   const PreparedMap& prepared = map.prepared_map();
   const MapView view = view_of(prepared);

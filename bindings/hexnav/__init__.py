@@ -25,6 +25,17 @@ from ._hexnav import (
 )
 from ._hexnav import __version__
 
+# gymnasium.make_vec("hexnav/Navigation-v0", num_envs=N, **settings) builds a
+# VectorEnv (after `import hexnav`; or name it "hexnav:hexnav/Navigation-v0").
+# Registered only where Gymnasium is installed; the entry point imports
+# VectorEnv on use.
+try:
+    import gymnasium as _gymnasium
+except ImportError:  # pragma: no cover - maps and observe work without it
+    _gymnasium = None
+if _gymnasium is not None and "hexnav/Navigation-v0" not in _gymnasium.registry:
+    _gymnasium.register(id="hexnav/Navigation-v0", vector_entry_point="hexnav.vector_env:VectorEnv")
+
 
 def __getattr__(name):
     # VectorEnv is imported on first use, so that maps, observe and _BatchEnv

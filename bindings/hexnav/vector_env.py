@@ -10,14 +10,20 @@ Autoreset is same-step (``metadata["autoreset_mode"]``): an environment
 that terminates or truncates is reset inside the same ``step``, and the
 observation returned for it is already the first of its next episode. The
 pre-reset final state of the environments that finished is in
-``info["final_state"]``::
+``info["final_state"]``, laid out by Gymnasium's vector info convention
+(every array has the batch's leading B; a boolean mask under the key with a
+leading underscore says which environments have an entry)::
 
-    {"position": [n, 2], "goal": [n, 2], "map_id": [n], "env_index": [n]}
+    info["final_state"] = {"position": [B, 2] float32, "goal": [B, 2] float32,
+                           "map_id": [B] int32}
+    info["_final_state"] = [B] bool    # True: the environment finished on this step
 
-(n = the number of environments that finished on this step, possibly 0).
+Rows whose mask is False hold zeros (map id -1). These are fresh arrays each
+step (the wrappers ``gymnasium.wrappers.vector.DictInfoToList`` and
+``RecordEpisodeStatistics`` read them as they read any vector env's info).
 Constructed with ``final_obs=True``, ``info["final_obs"]`` also holds the
-observation of those final states (a dict like the observation, with a
-leading n). It is rebuilt by the backend's ``observe_states`` on its own
+observation of those final states (a dict like the observation, [B, ...],
+zero where ``info["_final_obs"]``, the same mask, is False). It is rebuilt by the backend's ``observe_states`` on its own
 device from the map store (a finished episode's map is still resident: the
 pool replaces a map only once no running episode is on it, and only at a
 refresh, after the step), with the bits the step's own observation of that
@@ -37,6 +43,7 @@ read-only NumPy views.
 
 from __future__ import annotations
 
+from copy import deepcopy
 from typing import Any
 
 import gymnasium
@@ -77,9 +84,45 @@ def _numpy_dtype(array: Any) -> np.dtype:
 
 def _space_for(name: str, shape: tuple[int, ...], dtype: np.dtype) -> spaces.Space:
     if dtype == np.uint8:
-        return spaces.Box(0, 1, shape, np.uint8)
+        return _BroadcastBox(0, 1, shape, np.uint8)
     low, high = _RANGES.get(name, (-np.inf, np.inf))
-    return spaces.Box(low, high, shape, np.float32)
+    return _BroadcastBox(low, high, shape, np.float32)
+
+
+class _BroadcastBox(spaces.Box):
+    """A Box whose bounds are one scalar each, broadcast (zero strides) to
+    the shape: a Box of the simulator's observation shape would otherwise
+    hold full low/high arrays (and their bounded masks) as large as the
+    observation buffers themselves (590 MiB for HEX at B = 4096)."""
+
+    def __init__(self, low: float, high: float, shape: tuple[int, ...], dtype: Any, seed: Any = None) -> None:
+        dtype = np.dtype(dtype)
+        shape = tuple(int(d) for d in shape)
+        self.dtype = dtype
+        self._shape = shape
+        self.low = np.broadcast_to(np.asarray(low, dtype=dtype), shape)
+        self.high = np.broadcast_to(np.asarray(high, dtype=dtype), shape)
+        self.bounded_below = np.broadcast_to(np.asarray(bool(np.isfinite(low))), shape)
+        self.bounded_above = np.broadcast_to(np.asarray(bool(np.isfinite(high))), shape)
+        self.low_repr = str(low)
+        self.high_repr = str(high)
+        spaces.Space.__init__(self, shape, dtype, seed)
+
+    def __repr__(self) -> str:
+        return f"Box({self.low_repr}, {self.high_repr}, {self._shape}, {self.dtype})"
+
+    def __setstate__(self, state: Any) -> None:  # pickling keeps the broadcast
+        super().__setstate__(state)
+        self.low = np.broadcast_to(np.asarray(self.low.flat[0] if self.low.size else 0, dtype=self.dtype), self._shape)
+        self.high = np.broadcast_to(np.asarray(self.high.flat[0] if self.high.size else 0, dtype=self.dtype), self._shape)
+        self.bounded_below = np.broadcast_to(np.asarray(bool(self.bounded_below.flat[0]) if self.bounded_below.size else False), self._shape)
+        self.bounded_above = np.broadcast_to(np.asarray(bool(self.bounded_above.flat[0]) if self.bounded_above.size else False), self._shape)
+
+
+@batch_space.register(_BroadcastBox)
+def _batch_broadcast_box(space: _BroadcastBox, n: int = 1) -> _BroadcastBox:
+    return _BroadcastBox(float(space.low_repr), float(space.high_repr), (n,) + space.shape, space.dtype,
+                         seed=deepcopy(space.np_random))
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -155,7 +198,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.single_observation_space = spaces.Dict(
             {k: _space_for(k, tuple(a.shape[1:]), _numpy_dtype(a)) for k, a in self._obs.items()}
         )
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)  # broadcast bounds
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
@@ -171,8 +214,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         env = self._live()
         if options:
             raise Error(f"reset: options are not supported (got {sorted(options)})")
-        if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise Error(f"reset: seed = {seed!r} must be one integer for the whole batch (or None)")
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64
+        ):
+            raise Error(f"reset: seed = {seed!r} must be one integer in [0, 2^64) for the whole batch (or None)")
         env.reset(self._seed if seed is None else int(seed))
         super().reset(seed=None if seed is None else int(seed))
         return self._obs, {}
@@ -185,10 +230,11 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         """
         env = self._live()
         env.step(self._as_actions(actions))
-        final_state = self._final_state()
-        info: dict[str, Any] = {"final_state": final_state}
+        final_state, mask = self._final_state()
+        info: dict[str, Any] = {"final_state": final_state, "_final_state": mask}
         if self._want_final_obs:
-            info["final_obs"] = self._final_observation(final_state)
+            info["final_obs"] = self._final_observation(final_state, mask)
+            info["_final_obs"] = mask.clone() if self._torch is not None else mask.copy()
         return self._obs, self._reward, self._terminated, self._truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -228,29 +274,40 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             return self._torch.tensor(actions, dtype=self._torch.float32, device=self._torch_device)
         return actions  # checked, never converted, by the backend
 
-    def _final_state(self) -> dict[str, Any]:
+    def _final_state(self) -> tuple[dict[str, Any], Any]:
+        """The finished environments' final states, [B, ...] with zeros (map id
+        -1) where the environment did not finish, and the [B] bool mask."""
         terminated, truncated = self._done_u8
         position, goal, map_id = self._final
         if self._torch is None:
-            done = np.flatnonzero(terminated | truncated)
+            done = (terminated | truncated).astype(np.bool_)
+            keep = done[:, None]
+            state = {"position": np.where(keep, position, np.float32(0)), "goal": np.where(keep, goal, np.float32(0)),
+                     "map_id": np.where(done, map_id, np.int32(-1))}
         else:
-            done = self._torch.nonzero(terminated | truncated).squeeze(1)
-        return {"position": position[done], "goal": goal[done], "map_id": map_id[done], "env_index": done}
+            torch = self._torch
+            done = (terminated | truncated).to(torch.bool)
+            keep = done[:, None]
+            state = {"position": torch.where(keep, position, torch.zeros_like(position)),
+                     "goal": torch.where(keep, goal, torch.zeros_like(goal)),
+                     "map_id": torch.where(done, map_id, torch.full_like(map_id, -1))}
+        return state, done
 
-    def _final_observation(self, final_state: dict[str, Any]) -> dict[str, Any]:
-        """Observations of the finished episodes' final states, rebuilt by the
-        backend's observe_states (on its device, from its map store): the same
-        bits as the observation the step would have produced. An agent
-        exactly at its goal has no ego frame: its row stays zero."""
+    def _final_observation(self, final_state: dict[str, Any], mask: Any) -> dict[str, Any]:
+        """Observations of the finished episodes' final states, [B, ...], zero
+        where the mask is False, rebuilt by the backend's observe_states (on
+        its device, from its map store): the same bits as the observation the
+        step would have produced. An agent exactly at its goal has no ego
+        frame: its row stays zero."""
         position, goal, map_id = (final_state[k] for k in ("position", "goal", "map_id"))
-        n = len(map_id)
+        n = self.num_envs
         lib = np if self._torch is None else self._torch
         out = {k: lib.zeros((n,) + s.shape, dtype=(s.dtype if self._torch is None else _torch_dtype(self._torch, s.dtype)),
                             **({} if self._torch is None else {"device": self._torch_device}))
                for k, s in self.single_observation_space.items()}
-        if n == 0 or self.config["obs"] == "none":
+        if self.config["obs"] == "none":
             return out
-        ok = (position != goal).any(1)
+        ok = mask & (position != goal).any(1)
         rows = ok.nonzero()[0] if self._torch is None else ok.nonzero().squeeze(1)
         if len(rows):
             o = self._live().observe_states(_contiguous(map_id[rows]), _contiguous(position[rows]),

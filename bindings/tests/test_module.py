@@ -503,3 +503,94 @@ def test_cuda_steps_without_waiting_when_the_caller_orders_the_streams():
     ordered.synchronize()
     for name, t in waiting.buffers().items():
         assert torch.equal(t, ordered.buffers()[name]), name
+
+
+# ------------------------------------------------------------ issue 14: hardening
+
+
+def test_state_views_are_read_only_and_the_others_stay_writable():
+    env = hexnav._BatchEnv(num_envs=4, device="cpu", M=6, K_cell=8, **SMALL)
+    b = env.buffers()
+    for name, a in b.items():
+        assert a.flags.writeable == (not name.startswith("state/")), name
+    with pytest.raises(ValueError, match="read-only"):
+        b["state/map_slot"][:] = 10**6
+    with pytest.raises(ValueError, match="read-only"):
+        b["state/position"][0] = np.nan
+    env.step(np.zeros((4, 2), np.float32))  # nothing was written
+
+
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        (dict(num_envs=10**9), "num_envs = 1000000000"),
+        (dict(num_envs=1, regime="unbounded", pool_size=10**8), "pool_size = 100000000"),
+        (dict(num_envs=1, bounded_seeds=2**30), "bounded_seeds = 1073741824"),
+        (dict(num_envs=1, M=10**6), "M = 1000000 must be <= 4096"),
+        (dict(num_envs=1, K_cell=10**5), "K_cell = 100000 must be <= 4096"),
+        (dict(num_envs=1, num_threads=10**6), "num_threads = 1000000 must be <= "),
+        (dict(num_envs=1, generator_threads=1000), "generator_threads = 1000 must be <= "),
+        (dict(num_envs=4, memory_limit_bytes=1000), "memory_limit_bytes = 1000 bytes"),
+        (dict(num_envs=4, memory_limit_bytes=-1), "memory_limit_bytes = -1"),
+        (dict(num_envs=4, memory_limit_bytes=True), "memory_limit_bytes = True must be an integer"),
+    ],
+)
+def test_unbounded_sizes_and_thread_counts_are_refused_at_once(settings, message):
+    import time
+
+    t0 = time.monotonic()
+    merged = dict(device="cpu", **SMALL)
+    merged.update(settings)
+    with pytest.raises(hexnav.Error, match=message.replace("(", r"\(")):
+        hexnav._BatchEnv(**merged)
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_memory_limit_bytes_is_a_setting_reported_in_the_config():
+    env = hexnav._BatchEnv(num_envs=2, device="cpu", memory_limit_bytes=2**34, **SMALL)
+    assert env.config()["memory_limit_bytes"] == 2**34
+
+
+@pytest.mark.parametrize("bad", [[True, 0.5], ["0.1", 0.5], [0.5, b"1"], [np.True_, 0.5], [None, 0.5]])
+def test_make_map_rejects_coordinates_that_are_not_numbers(bad):
+    ring = [[0.4, 0.4], [0.6, 0.4], bad, [0.4, 0.6]]
+    with pytest.raises(hexnav.Error, match="vertex 2: [xy] = .* not a number"):
+        hexnav.make_map([ring])
+
+
+def test_make_map_rejects_arrays_of_strings_and_bools():
+    with pytest.raises(hexnav.Error, match="dtype"):
+        hexnav.make_map([np.array(SQUARE).astype(str)])
+    with pytest.raises(hexnav.Error, match="dtype"):
+        hexnav.make_map([np.array(SQUARE) > 0.5])
+    hexnav.make_map([np.array(SQUARE, dtype=np.float32)])
+    hexnav.make_map([[[0, 0], [1, 0], [1, 1]], SQUARE])  # integers are numbers
+
+
+def test_map_files_that_are_not_utf8_or_repeat_a_key_raise_hexnav_error(tmp_path):
+    text = json.dumps({"format": "hexnav-map/1", "obstacles": [{"outer": SQUARE}], "meta": {"name": "X"}})
+    bad = tmp_path / "latin1.json"
+    bad.write_bytes(text.encode().replace(b'"X"', b'"caf\xe9"'))  # Latin-1, not UTF-8
+    with pytest.raises(hexnav.Error, match=r"latin1.json: not UTF-8 text: byte 0xe9 at byte \d+"):
+        hexnav.load_map(str(bad))
+    nul = tmp_path / "nul.json"
+    nul.write_bytes(text.encode() + b"\0garbage")
+    with pytest.raises(hexnav.Error, match="a NUL byte"):
+        hexnav.load_map(str(nul))
+    with pytest.raises(hexnav.Error, match='duplicate key "format"'):
+        hexnav.parse_map('{"format": "x", ' + text[1:])
+
+
+@pytest.mark.parametrize(
+    "agent, goal, message",
+    [
+        ([np.inf, 0.5], [0.2, 0.2], r"agent = \(inf, 0.5\) is not finite"),
+        ([1e300, 0.5], [0.2, 0.2], "agent .* is not finite"),
+        ([0.5, 0.5], [0.2, -1e30], "goal .* is outside D"),
+        ([1.5, 0.5], [0.2, 0.2], r"agent = \(1.5, 0.5\) is outside D = \[0, 1\]\^2"),
+        ([[0.5, 0.5], [0.3, 2.0]], [0.2, 0.2], r"agent\[1\] = \(0.3, 2\) is outside D"),
+    ],
+)
+def test_observe_rejects_points_that_are_not_finite_or_outside_d(forest, agent, goal, message):
+    with pytest.raises(hexnav.Error, match=message):
+        hexnav.observe(forest, agent, goal, M=6, K_cell=8)

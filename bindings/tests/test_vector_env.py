@@ -74,10 +74,12 @@ def test_reset_and_step_return_the_gymnasium_types():
         assert terminated.shape == (4,) and terminated.dtype == np.bool_
         assert truncated.shape == (4,) and truncated.dtype == np.bool_
         fs = info["final_state"]
-        done = np.flatnonzero(terminated | truncated)
-        np.testing.assert_array_equal(fs["env_index"], done)
-        assert fs["position"].shape == (len(done), 2) and fs["goal"].shape == (len(done), 2)
-        assert fs["map_id"].shape == (len(done),) and fs["map_id"].dtype == np.int32
+        done = terminated | truncated
+        np.testing.assert_array_equal(info["_final_state"], done)
+        assert info["_final_state"].dtype == np.bool_
+        assert fs["position"].shape == (4, 2) and fs["goal"].shape == (4, 2)
+        assert fs["map_id"].shape == (4,) and fs["map_id"].dtype == np.int32
+        assert (fs["map_id"][~done] == -1).all() and (fs["position"][~done] == 0).all()
         assert "final_obs" not in info
         assert not (terminated & truncated).any(), "terminated wins"
 
@@ -112,6 +114,7 @@ def rollout(env, seed, steps=50):
             "obs": {k: v.copy() for k, v in obs.items()},
             "reward": reward.copy(), "terminated": terminated.copy(), "truncated": truncated.copy(),
             "final_state": {k: v.copy() for k, v in info["final_state"].items()},
+            "_final_state": info["_final_state"].copy(),
         })
     return trajectory
 
@@ -136,7 +139,7 @@ def test_finished_environments_report_their_final_state_and_reset_in_the_same_st
     _, _, terminated, truncated, info = env.step(zero)
     assert (terminated | truncated).all(), "zero actions never move: every episode ends at t_max = 3"
     fs = info["final_state"]
-    np.testing.assert_array_equal(fs["env_index"], np.arange(4))
+    assert info["_final_state"].all() and info["_final_obs"].all()
     np.testing.assert_array_equal(fs["position"], position)
     np.testing.assert_array_equal(fs["goal"], goal)
     np.testing.assert_array_equal(fs["map_id"], map_id)
@@ -247,7 +250,76 @@ def test_cuda_observations_are_torch_tensors_over_the_library_buffers():
         assert terminated.dtype == torch.bool and terminated.data_ptr() == pointers["terminated"]
         assert truncated.data_ptr() == pointers["truncated"]
     assert env.batch_env.buffer_pointers() == pointers
-    n = len(info["final_state"]["env_index"])
-    assert info["final_obs"]["nav"].shape == (n, 7) and info["final_obs"]["nav"].is_cuda
+    assert info["_final_state"].shape == (4,) and info["_final_state"].dtype == torch.bool
+    assert info["final_obs"]["nav"].shape == (4, 7) and info["final_obs"]["nav"].is_cuda
     with pytest.raises(hexnav.Error, match="float64"):
         env.step(torch.zeros((4, 2), dtype=torch.float64, device="cuda"))
+
+
+# ------------------------------------------------------------ issue 14: Gymnasium's conventions
+
+
+def test_final_state_follows_the_vector_info_convention_so_dict_info_to_list_reads_it():
+    env = gymnasium.wrappers.vector.DictInfoToList(make(3, t_max=2, fixed_difficulty=0.5, final_obs=True))
+    env.reset(seed=1)
+    zero = np.zeros((3, 2), np.float32)
+    _, _, _, _, infos = env.step(zero)
+    assert infos == [{}, {}, {}], "nobody finished: no entries"
+    _, _, terminated, truncated, infos = env.step(zero)
+    assert (terminated | truncated).all()
+    assert len(infos) == 3
+    for i, info in enumerate(infos):
+        assert set(info) == {"final_state", "final_obs"}, i
+        assert info["final_state"]["position"].shape == (2,)
+        assert info["final_state"]["map_id"] >= 0
+        assert info["final_obs"]["nav"].shape == (7,)
+
+
+def test_record_episode_statistics_reports_the_finished_episodes():
+    env = gymnasium.wrappers.vector.RecordEpisodeStatistics(make(3, t_max=3, fixed_difficulty=0.5))
+    env.reset(seed=2)
+    zero = np.zeros((3, 2), np.float32)
+    for _ in range(2):
+        _, _, _, _, info = env.step(zero)
+        assert "episode" not in info
+    _, _, _, _, info = env.step(zero)
+    assert info["_episode"].all()
+    np.testing.assert_array_equal(info["episode"]["l"], [3, 3, 3])
+    assert "_final_state" in info
+
+
+def test_make_vec_builds_the_registered_environment():
+    env = gymnasium.make_vec("hexnav/Navigation-v0", num_envs=3, device="cpu", M=6, K_cell=8, **SMALL)
+    vector_env = env.unwrapped if hasattr(env, "unwrapped") else env
+    assert isinstance(vector_env, hexnav.VectorEnv)
+    assert vector_env.num_envs == 3 and vector_env.config["M"] == 6
+    obs, _ = env.reset(seed=0)
+    assert obs["E"].shape == (3, 6, 8, 12)
+
+
+def test_observation_space_bounds_are_broadcast_scalars_not_arrays_of_the_buffer_size():
+    env = make(64, obs="hex", M=24, K_cell=64)
+    for space in (env.single_observation_space, env.observation_space):
+        for k, box in space.items():
+            for a in (box.low, box.high, box.bounded_below, box.bounded_above):
+                assert all(stride == 0 for stride in a.strides), k
+    obs, _ = env.reset()
+    assert env.observation_space.contains(obs)
+    assert env.single_observation_space["E"].contains(obs["E"][0])
+    assert env.observation_space["tri_mask"].is_bounded()
+    sample = env.single_observation_space.sample()
+    assert sample["E"].shape == (24, 64, 12) and sample["tri_mask"].max() <= 1
+    assert not env.observation_space.contains({**obs, "tri_mask": obs["tri_mask"] + 2})
+
+
+@pytest.mark.parametrize("seed", [True, False, np.bool_(True), 1.0, "3", -1, 2**64, [1, 2]])
+def test_reset_rejects_seeds_that_are_not_one_non_negative_integer(seed):
+    env = make(2)
+    with pytest.raises(hexnav.Error, match="seed"):
+        env.reset(seed=seed)
+
+
+def test_reset_accepts_numpy_and_large_integer_seeds():
+    env = make(2, regime="bounded")
+    env.reset(seed=np.uint64(2**63))
+    env.reset(seed=7)

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -79,6 +80,44 @@ void check_nesting(const std::string& text, const std::string& where) {
   }
 }
 
+// Rejects text that is not UTF-8 (a map file is JSON text, RFC 8259), and
+// any NUL byte (JSON allows none, and text after one is not read by every
+// tool), naming the first offending byte.
+void check_utf8(const std::string& text, const std::string& where) {
+  const auto* b = reinterpret_cast<const unsigned char*>(text.data());
+  const std::size_t n = text.size();
+  for (std::size_t i = 0; i < n;) {
+    const unsigned c = b[i];
+    std::size_t len = 0;
+    unsigned lo = 0x80, hi = 0xbf;  // the allowed range of the second byte
+    if (c == 0) {
+      throw Error(where + ": a NUL byte at " + position_text(text, i + 1) + " (a map file is JSON text, which has none)");
+    } else if (c < 0x80) {
+      ++i;
+      continue;
+    } else if (c >= 0xc2 && c <= 0xdf) {
+      len = 2;
+    } else if (c >= 0xe0 && c <= 0xef) {
+      len = 3;
+      if (c == 0xe0) lo = 0xa0;
+      if (c == 0xed) hi = 0x9f;  // no surrogates
+    } else if (c >= 0xf0 && c <= 0xf4) {
+      len = 4;
+      if (c == 0xf0) lo = 0x90;
+      if (c == 0xf4) hi = 0x8f;
+    }
+    bool ok = len > 0 && i + len <= n && b[i + 1] >= lo && b[i + 1] <= hi;
+    for (std::size_t k = 2; ok && k < len; ++k) ok = b[i + k] >= 0x80 && b[i + k] <= 0xbf;
+    if (!ok) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02x", c);
+      throw Error(where + ": not UTF-8 text: byte " + hex + " at " + position_text(text, i + 1) +
+                  " does not begin a valid UTF-8 sequence");
+    }
+    i += len;
+  }
+}
+
 // nlohmann's what() without its "[json.exception.parse_error.101] parse error
 // at line L, column C: " prefix (we print our own position).
 std::string parse_error_detail(const std::string& what) {
@@ -97,14 +136,27 @@ json parse_json(const std::string& text, const std::string& where) {
     throw Error(where + ": " + std::to_string(text.size()) + " bytes is larger than the " +
                 std::to_string(kMaxMapFileBytes) + "-byte limit for map files");
   }
+  check_utf8(text, where);
   check_nesting(text, where);
   std::size_t values = 0;
-  const json::parser_callback_t count_values = [&](int, json::parse_event_t event, json&) {
+  // the keys of every object being parsed, innermost last: a repeated key is
+  // an error, not nlohmann's silent last-wins
+  std::vector<std::set<std::string>> keys;
+  const json::parser_callback_t count_values = [&](int, json::parse_event_t event, json& parsed) {
     if (event == json::parse_event_t::value || event == json::parse_event_t::object_start ||
         event == json::parse_event_t::array_start) {
       if (++values > kMaxJsonValues) {
         throw Error(where + ": more than " + std::to_string(kMaxJsonValues) +
                     " JSON values; a map file holds at most that many");
+      }
+    }
+    if (event == json::parse_event_t::object_start) keys.emplace_back();
+    if (event == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
+    if (event == json::parse_event_t::key && !keys.empty()) {
+      const std::string key = parsed.get<std::string>();
+      if (!keys.back().insert(key).second) {
+        throw Error(where + ": duplicate key \"" + key + "\" in a JSON object at nesting depth " +
+                    std::to_string(keys.size()) + " (each key may appear once)");
       }
     }
     return true;
@@ -517,8 +569,73 @@ std::string map_to_json(const Map& map) {
 
 void save_map(const Map& map, const std::string& path) { write_file_atomically(path, map_to_json(map)); }
 
-void write_file_atomically(const std::string& path, const std::string& text) {
-  // A unique name beside `path` (same directory, so rename is atomic),
+namespace {
+
+// The file a write to `path` lands in: `path` itself, or where its chain of
+// symbolic links ends (a dangling link's target included), at most 40 links.
+std::string resolve_links(const std::string& path) {
+  std::string p = path;
+  for (int hops = 0; hops < 40; ++hops) {
+    struct stat st;
+    if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode)) return p;
+    std::string target(std::size_t(st.st_size > 0 ? st.st_size : 4096) + 1, '\0');
+    const ssize_t n = ::readlink(p.c_str(), &target[0], target.size());
+    if (n < 0) throw Error(path + ": cannot read the symbolic link " + p + ": " + errno_text(errno));
+    target.resize(std::size_t(n));
+    if (!target.empty() && target[0] != '/') {
+      const std::size_t slash = p.rfind('/');
+      if (slash != std::string::npos) target = p.substr(0, slash + 1) + target;
+    }
+    p = target;
+  }
+  throw Error(path + ": more than 40 symbolic links to follow (a loop?)");
+}
+
+const char* file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+}  // namespace
+
+void check_output_not_input(const std::string& output, const std::vector<std::string>& inputs) {
+  struct stat out;
+  if (::stat(output.c_str(), &out) != 0) return;  // a new file is no input
+  for (const std::string& input : inputs) {
+    struct stat in;
+    if (!input.empty() && ::stat(input.c_str(), &in) == 0 && in.st_dev == out.st_dev && in.st_ino == out.st_ino) {
+      throw Error(output + ": the output is the input " + input + "; writing it would replace the input: name another output");
+    }
+  }
+}
+
+void write_file_atomically(const std::string& requested, const std::string& text) {
+  // Through symbolic links to the file they name; that file is replaced
+  // only if it is a regular, writable file, and keeps its mode.
+  const std::string path = resolve_links(requested);
+  const std::string shown = path == requested ? requested : requested + " (-> " + path + ")";
+  struct stat existing;
+  bool exists = false;
+  if (::stat(path.c_str(), &existing) == 0) {
+    exists = true;
+    if (!S_ISREG(existing.st_mode)) {
+      throw Error(shown + ": is " + std::string(file_kind(existing.st_mode)) +
+                  ", not a regular file: refusing to replace it (name a regular file)");
+    }
+    if ((existing.st_mode & 0222) == 0) {
+      char mode[8];
+      std::snprintf(mode, sizeof mode, "%04o", unsigned(existing.st_mode & 07777));
+      throw Error(shown + ": is read-only (mode " + mode + "): refusing to replace it");
+    }
+  } else if (errno != ENOENT) {
+    throw Error(shown + ": cannot inspect the existing file: " + errno_text(errno));
+  }
+
+  // A unique name beside the file (same directory, so rename is atomic),
   // created exclusively with mode 0666 & ~umask like an ordinary file.
   static std::atomic<unsigned> counter{0};
   std::string tmp;
@@ -528,12 +645,18 @@ void write_file_atomically(const std::string& path, const std::string& text) {
     fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd < 0 && errno != EEXIST) break;
   }
-  if (fd < 0) throw Error(path + ": cannot create a temporary file beside it: " + errno_text(errno));
+  if (fd < 0) throw Error(shown + ": cannot create a temporary file beside it: " + errno_text(errno));
+  if (exists && ::fchmod(fd, existing.st_mode & 07777) != 0) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw Error(shown + ": cannot give the new file the existing file's mode: " + errno_text(err));
+  }
 
   auto fail = [&](const std::string& what, int err) {
     if (fd >= 0) ::close(fd);
     ::unlink(tmp.c_str());
-    throw Error(path + ": " + what + ": " + errno_text(err));
+    throw Error(shown + ": " + what + ": " + errno_text(err));
   };
   std::size_t done = 0;
   while (done < text.size()) {

@@ -3,6 +3,7 @@
 //   {"format": "hexnav-map/1", "obstacles": [{"outer": [[x,y],...], "holes": [[[x,y],...],...]}], "meta": {...}}
 // and GeoJSON FeatureCollections of Polygons.
 #include <string>
+#include <vector>
 
 #include "maps/map.h"
 
@@ -21,7 +22,15 @@ Map load_map(const std::string& path);
 std::string map_to_json(const Map& map);
 // Writes to a temporary file beside `path` and renames it: never a partly written file.
 void save_map(const Map& map, const std::string& path);
-// Writes `text` to `path` atomically (temporary file and rename).
+// Writes `text` to `path` atomically (a temporary file beside the target,
+// then rename). A symbolic link is followed to the file it names, which is
+// replaced keeping its mode; a target that exists and is not a regular file
+// (a directory, FIFO, device, socket) or is read-only is refused with
+// hexnav::Error, and nothing is written.
 void write_file_atomically(const std::string& path, const std::string& text);
+// Throws hexnav::Error where `output` is the same file as one of `inputs`
+// (same device and inode, whatever the spelling or links): a command must
+// not overwrite what it reads.
+void check_output_not_input(const std::string& output, const std::vector<std::string>& inputs);
 
 }  // namespace hexnav

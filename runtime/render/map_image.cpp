@@ -25,7 +25,9 @@ Image render_map_image(const Map& map, const MapImageStyle& style) {
   if (style.size_px < 16 || style.size_px > 8192) {
     throw Error("map image size " + std::to_string(style.size_px) + " is outside [16, 8192] pixels");
   }
-  const int k = std::max(1, std::min(style.supersample, 8));
+  // the supersampled canvas stays within Image's 16384 pixels a side: large
+  // pictures are drawn at a lower factor (8192: 2)
+  const int k = std::max(1, std::min({style.supersample, 8, 16384 / style.size_px}));
   const int size = style.size_px * k;
   const double margin = std::max(4.0, std::round(style.size_px * 0.02)) * k;
   const double scale = size - 2 * margin;

@@ -719,6 +719,7 @@ Image rollout_image(const Map& map, const Episode& ep, const RolloutOptions& o, 
 }
 
 int run_rollout(const RolloutOptions& o) {
+  if (!o.map_file.empty()) check_output_not_input(o.output, {o.map_file});
   std::shared_ptr<const Map> map;
   std::string what;
   if (!o.map_file.empty()) {
@@ -812,7 +813,14 @@ void add_inspect_commands(CLI::App& app, Action* action) {
         ->capture_default_str();
     cmd->add_option("--difficulty", o->difficulty,
                     "Reset difficulty t in [0, 1] (default: the adaptive curriculum's first draw, near 0)")
-        ->check(CLI::Range(0.0f, 1.0f));
+        ->check(CLI::Validator(
+            [](std::string& text) -> std::string {
+              double v = 0;
+              if (!parse_double(text, &v) || !std::isfinite(v)) return "\"" + text + "\" is not a finite number";
+              if (!(v >= 0.0 && v <= 1.0)) return "\"" + text + "\" is outside [0, 1]";
+              return "";
+            },
+            "FLOAT in [0, 1]"));
     add_hex_options(cmd, &o->hex, "HEX cell circumradius s of the highlighted first observation, world units");
     cmd->add_option("--size", o->size, "Side of the map picture in pixels")
         ->check(CLI::Range(16, 4096))

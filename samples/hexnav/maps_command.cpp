@@ -220,6 +220,9 @@ struct RenderOptions {
   bool free_edges = false;
 };
 
+// 4 tiles and 5 gaps of 8 pixels within an image's 16384 pixels a side.
+constexpr int kMaxSheetTile = (16384 - 5 * 8) / 4;
+
 Image contact_sheet(const RenderOptions& o) {
   const Budget budget = parse_budget(o.budget);
   const int tile = o.size > 0 ? o.size : 400;
@@ -255,6 +258,7 @@ Image contact_sheet(const RenderOptions& o) {
 }
 
 int run_render(const RenderOptions& o) {
+  if (!o.file.empty()) check_output_not_input(o.output, {o.file});
   Image image;
   std::string what;
   if (o.sheet) {
@@ -334,7 +338,9 @@ void add_maps_command(CLI::App& app, Action* action) {
                               ->capture_default_str();
     CLI::Option* sheet = cmd->add_flag("--sheet", o->sheet, "A labelled 4 x 2 contact sheet of all eight families");
     cmd->add_option("--output,-o", o->output, "Output PNG (written atomically)")->required();
-    cmd->add_option("--size", o->size, "Side of the image, or of each sheet tile, in pixels (default 800; sheet 400)")
+    cmd->add_option("--size", o->size,
+                    "Side of the image in pixels, 16 to 8192 (default 800), or of each sheet tile, 16 to " +
+                        std::to_string(kMaxSheetTile) + " (default 400)")
         ->check(CLI::Range(16, 8192));
     cmd->add_flag("--free-edges", o->free_edges, "Also draw the free-space triangulation, faintly");
     file->excludes(gen);
@@ -345,6 +351,11 @@ void add_maps_command(CLI::App& app, Action* action) {
     cmd->callback([o, action] {
       if (!o->sheet && o->file.empty() && o->generator.empty()) {
         throw CLI::ValidationError("render", "give a map FILE, --generator G or --sheet");
+      }
+      if (o->sheet && o->size > kMaxSheetTile) {
+        throw CLI::ValidationError("--size", "--size " + std::to_string(o->size) + " with --sheet: a sheet tile is at most " +
+                                                 std::to_string(kMaxSheetTile) +
+                                                 " pixels (4 tiles and 5 gaps of 8 fit a 16384-pixel-wide image)");
       }
       *action = [o] { return run_render(*o); };
     });
