@@ -209,7 +209,8 @@ TEST_CASE("malformed and truncated JSON is rejected with its byte position", "[m
                     Contains("test.json: truncated JSON at byte " + std::to_string(full.size() / 2 + 1)));
   CHECK_THROWS_WITH(parse(""), Contains("test.json: truncated JSON at byte 1"));
   CHECK_THROWS_WITH(parse(doc("[]") + " trailing"), Contains("malformed JSON"));
-  CHECK_THROWS_WITH(parse("{\"format\": \"\xff\"}"), Contains("malformed JSON") && Contains("UTF-8"));
+  // checked before the parser, with the byte's offset (issue 14)
+  CHECK_THROWS_WITH(parse("{\"format\": \"\xff\"}"), Contains("not UTF-8 text: byte 0xff at byte 13"));
 }
 
 TEST_CASE("wrong types are rejected at every level", "[maps][io]") {
@@ -360,7 +361,8 @@ TEST_CASE("a failed save leaves no partial file and keeps the existing one", "[m
   SECTION("onto a directory") {
     const fs::path target = dir.path / "occupied";
     fs::create_directories(target / "child");
-    CHECK_THROWS_WITH(hexnav::save_map(map, target.string()), Contains(target.string()) && Contains("rename"));
+    CHECK_THROWS_WITH(hexnav::save_map(map, target.string()),
+                      Contains(target.string()) && Contains("is a directory, not a regular file"));
     CHECK(fs::is_directory(target / "child"));
     CHECK(temp_files_in(dir.path).empty());
   }
