@@ -2,7 +2,8 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), widths, profile, source
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, widths, profile, source
+#   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA, then a resume to TRAIN_RESUME_STEPS; the run folder packed as run.tar.gz
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
@@ -20,7 +21,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
+  for k in configure build gpu_tests torch_tests learn_tests train train_resume sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -64,7 +65,7 @@ if has build; then
   tail -n 5 "$OUT/configure.log"
   # only what this run uses (the CPU test suite is CI's job)
   targets=()
-  for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests _hexnav}; do
+  for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests hexnav_learn_tests hexnav _hexnav}; do
     ninja -C $build -t query $t >/dev/null 2>&1 && targets+=($t)
   done
   if cmake --build $build -j "$jobs" --target "${targets[@]}" -- -k 0 >"$OUT/build.log" 2>&1; then
@@ -83,6 +84,11 @@ if has tests; then
   if [[ -x $build/tests/hexnav_torch_tests ]]; then
     "$build/tests/hexnav_torch_tests" >"$OUT/torch_tests.log" 2>&1 && result[torch_tests]=passed || result[torch_tests]=FAILED
     tail -n 5 "$OUT/torch_tests.log"
+  fi
+  if [[ -x $build/tests/hexnav_learn_tests ]]; then
+    timeout ${LEARN_TESTS_TIMEOUT:-150} "$build/tests/hexnav_learn_tests" >"$OUT/learn_tests.log" 2>&1 && result[learn_tests]=passed \
+      || result[learn_tests]=FAILED
+    tail -n 5 "$OUT/learn_tests.log"
   fi
   echo "tests done after $(( $(date +%s) - t_start )) s"
 fi
@@ -119,6 +125,25 @@ if has bench; then
       2>&1 | tee "$OUT/baseline_$name.log" | grep -E "^cuda|^device" | cut -c1-84 \
       && result[baseline]="${result[baseline]:-}$name ok " || result[baseline]="${result[baseline]:-}$name FAILED "
   done
+fi
+
+if has train; then
+  run="$OUT/run-hex-pma"
+  rm -rf "$run"
+  t0=$(date +%s)
+  timeout ${TRAIN_TIMEOUT:-240} "$build/samples/hexnav" train --encoder hex-pma --device cuda --steps ${TRAIN_STEPS:-20000} \
+    --envs ${TRAIN_ENVS:-64} --checkpoint-every ${TRAIN_CHECKPOINT_EVERY:-10000} --log-every ${TRAIN_LOG_EVERY:-2000} \
+    --no-progress --out "$run" ${TRAIN_ARGS:-} >"$OUT/train.log" 2>&1 && result[train]="ok in $(( $(date +%s) - t0 )) s" \
+    || result[train]=FAILED
+  tail -n 3 "$OUT/train.log"
+  if [[ ${result[train]} == ok* ]]; then
+    t0=$(date +%s)
+    timeout ${TRAIN_TIMEOUT:-240} "$build/samples/hexnav" train --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000} \
+      >>"$OUT/train.log" 2>&1 && result[train_resume]="ok in $(( $(date +%s) - t0 )) s" || result[train_resume]=FAILED
+    tail -n 2 "$OUT/train.log"
+  fi
+  cat "$run/metrics.csv" 2>/dev/null | cut -d, -f1-10 | column -s, -t | tail -n 15
+  (cd "$OUT" && tar czf run.tar.gz --exclude=checkpoints "$(basename "$run")" && rm -rf "$(basename "$run")") || true
 fi
 
 if has widths; then
