@@ -39,6 +39,8 @@ if(HEXNAV_TORCH)
   file(GLOB hexnav_learn_test_sources CONFIGURE_DEPENDS learn/test_*.cpp)
   add_executable(hexnav_learn_tests main.cpp ${hexnav_learn_test_sources})
   target_link_libraries(hexnav_learn_tests PRIVATE hexnav_flags hexnav_learn Catch2::Catch2)
+  target_compile_definitions(hexnav_learn_tests PRIVATE HEXNAV_CLI="$<TARGET_FILE:hexnav>")
+  add_dependencies(hexnav_learn_tests hexnav)
   if(TARGET torch_cuda)  # a CUDA LibTorch: the CUDA-graph capture test compiles
     target_compile_definitions(hexnav_learn_tests PRIVATE HEXNAV_LEARN_CUDA_GRAPHS)
   endif()

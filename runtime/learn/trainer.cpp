@@ -180,6 +180,7 @@ std::string json_of(const TrainConfig& c) {
   j["tau"] = c.tau;
   j["discount_start"] = c.discount_start;
   j["discount_end"] = c.discount_end;
+  j["discount_steps"] = c.discount_steps;
   j["out"] = c.out;
   j["log_every"] = c.log_every;
   j["checkpoint_every"] = c.checkpoint_every;
@@ -351,7 +352,7 @@ class Run {
   }
 
   double discount() const {
-    const double f = std::min(1.0, double(m_env_steps) / double(std::max<int64_t>(1, m_config.steps)));
+    const double f = std::min(1.0, double(m_env_steps) / double(std::max<int64_t>(1, m_config.discount_steps)));
     return m_config.discount_start + (m_config.discount_end - m_config.discount_start) * f;
   }
 
@@ -642,6 +643,7 @@ void validate(const TrainConfig& c) {
   if (!(c.discount_start > 0 && c.discount_start < 1 && c.discount_end > 0 && c.discount_end < 1)) {
     reject("discounts must lie in (0, 1)");
   }
+  if (c.discount_steps < 1) reject("discount_steps must be >= 1");
   if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
   if (c.out.empty()) reject("out (the run folder) is empty");
@@ -691,6 +693,7 @@ TrainConfig train_config_from_json(const std::string& text, TrainConfig c) {
       else if (k == "tau") c.tau = v.get<double>();
       else if (k == "discount_start") c.discount_start = v.get<double>();
       else if (k == "discount_end") c.discount_end = v.get<double>();
+      else if (k == "discount_steps") c.discount_steps = v.get<int64_t>();
       else if (k == "out") c.out = v.get<std::string>();
       else if (k == "log_every") c.log_every = v.get<int64_t>();
       else if (k == "checkpoint_every") c.checkpoint_every = v.get<int64_t>();

@@ -42,7 +42,8 @@ struct TrainConfig {
   int64_t warmup = 10000;              // transitions of uniform actions before the first update
   double actor_lr = 2e-4, critic_lr = 2e-4, alpha_lr = 2e-4;
   double initial_alpha = 1e-4, target_entropy = 0.03, tau = 0.005;
-  double discount_start = 0.975, discount_end = 0.99;  // linear over `steps`, applied at update time
+  double discount_start = 0.975, discount_end = 0.99;  // linear over discount_steps, applied at update time
+  int64_t discount_steps = 2000000;  // the schedule's length in environment steps (not the run's: pieces agree)
 
   // run folder
   std::string out;                // the run folder

@@ -51,9 +51,13 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
     text << in.rdbuf();
     c = learn::train_config_from_json(text.str(), c);
   }
-  c.encoder = learn::parse_encoder_kind(o.encoder);
-  c.device = !o.device.empty() ? o.device : (torch::cuda::is_available() ? "cuda" : "cpu");
-  c.generators = split_commas(o.generators);
+  if (cmd->count("--encoder") || o.config_file.empty()) c.encoder = learn::parse_encoder_kind(o.encoder);
+  if (!o.device.empty()) {
+    c.device = o.device;
+  } else if (o.config_file.empty()) {
+    c.device = torch::cuda::is_available() ? "cuda" : "cpu";
+  }
+  if (cmd->count("--generators")) c.generators = split_commas(o.generators);
 #define HEXNAV_TAKE(flag, field) \
   if (cmd->count(flag)) c.field = given.field;
   HEXNAV_TAKE("--steps", steps)
@@ -78,12 +82,13 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--alpha-lr", alpha_lr)
   HEXNAV_TAKE("--tau", tau)
   HEXNAV_TAKE("--target-entropy", target_entropy)
+  HEXNAV_TAKE("--discount-steps", discount_steps)
   HEXNAV_TAKE("--log-every", log_every)
   HEXNAV_TAKE("--checkpoint-every", checkpoint_every)
   HEXNAV_TAKE("--keep-checkpoints", keep_checkpoints)
   HEXNAV_TAKE("--zero-triangle-features", zero_triangle_features)
 #undef HEXNAV_TAKE
-  c.progress = !o.no_progress;
+  if (o.no_progress) c.progress = false;
   if (o.dry_run) {
     if (c.out.empty()) c.out = "(dry run)";
     learn::validate(c);
@@ -145,6 +150,8 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--alpha-lr", c.alpha_lr, "Temperature learning rate")->capture_default_str();
   cmd->add_option("--tau", c.tau, "Polyak factor of the target critics")->capture_default_str();
   cmd->add_option("--target-entropy", c.target_entropy, "Target entropy")->capture_default_str();
+  cmd->add_option("--discount-steps", c.discount_steps, "Environment steps of the discount schedule 0.975 -> 0.99")
+      ->capture_default_str();
   cmd->add_option("--log-every", c.log_every, "Environment steps between metrics rows")->capture_default_str();
   cmd->add_option("--checkpoint-every", c.checkpoint_every, "Environment steps between checkpoints")
       ->capture_default_str();

@@ -1,0 +1,219 @@
+// The training loop: exact resume, faults (divergence, unwritable folders,
+// kill -9 at random moments), and the replay's bookkeeping. CPU, small size.
+#include "learn_test_util.h"
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "core/error.h"
+#include "learn/checkpoint_files.h"
+#include "learn/trainer.h"
+
+using namespace hexnav;
+using namespace hexnav::learn;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string fresh_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("hexnav-learn-test-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p.string();
+}
+
+// A tiny run: small networks, a few simple maps, few updates.
+TrainConfig tiny(const std::string& out) {
+  TrainConfig c = small_train_config(TrainConfig{});
+  c.device = "cpu";
+  c.envs = 8;
+  c.regime = "unbounded";
+  c.pool_size = 16;
+  c.refresh_steps = 8;
+  c.budget = "simple";
+  c.t_max = 40;
+  c.steps = 480;
+  c.discount_steps = 480;
+  c.warmup = 160;
+  c.replay = 320;
+  c.batch = 16;
+  c.updates_per_transition = 0.125;
+  c.log_every = 80;
+  c.checkpoint_every = 160;
+  c.num_threads = 1;
+  c.progress = false;
+  c.out = out;
+  return c;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// metrics.csv without its timing columns (wall seconds, env-steps/s, updates/s).
+std::string metrics_without_timing(const std::string& run) {
+  std::stringstream in(read_text(run + "/metrics.csv")), out;
+  for (std::string line; std::getline(in, line);) {
+    std::stringstream cells(line);
+    int column = 0;
+    for (std::string cell; std::getline(cells, cell, ','); ++column) {
+      if (column < 1 || column > 3) out << cell << ",";
+    }
+    out << "\n";
+  }
+  return out.str();
+}
+
+// Every parameter and optimiser moment of an agent checkpoint blob, by name.
+std::vector<std::pair<std::string, torch::Tensor>> agent_tensors(const std::vector<uint8_t>& blob) {
+  SacAgent agent(EncoderKind::hex_pma, model_config(ModelSize::small), SacConfig{}, torch::kCPU);
+  torch::serialize::InputArchive ar;
+  std::istringstream in(std::string(blob.begin(), blob.end()));
+  ar.load_from(in);
+  agent.load(ar);
+  std::vector<std::pair<std::string, torch::Tensor>> out;
+  for (auto* m : {static_cast<torch::nn::Module*>(agent.actor().get()),
+                  static_cast<torch::nn::Module*>(agent.critic().get()),
+                  static_cast<torch::nn::Module*>(agent.target_critic().get())}) {
+    for (const auto& p : m->named_parameters()) out.emplace_back(p.key(), p.value().detach().clone());
+  }
+  out.emplace_back("log_alpha", agent.log_alpha().detach().clone());
+  for (torch::optim::Adam* opt : {&agent.actor_optimizer(), &agent.critic_optimizer(), &agent.alpha_optimizer()}) {
+    for (const auto& group : opt->param_groups()) {
+      for (const auto& p : group.params()) {
+        auto it = opt->state().find(c10::guts::to_string(p.unsafeGetTensorImpl()));
+        if (it == opt->state().end()) continue;
+        const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
+        out.emplace_back("adam.exp_avg", st.exp_avg().clone());
+        out.emplace_back("adam.exp_avg_sq", st.exp_avg_sq().clone());
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][trainer]") {
+  test::deterministic_setup(0);
+  const std::string a = fresh_dir("whole"), b = fresh_dir("pieces");
+  train(tiny(a));
+  TrainConfig first = tiny(b);
+  first.steps = 240;  // stops between checkpoints: resume continues from step 160
+  train(first);
+  const TrainResult r = resume(b, 480);
+  CHECK(r.env_steps == 480);
+  const auto ca = list_checkpoints(a + "/checkpoints"), cb = list_checkpoints(b + "/checkpoints");
+  REQUIRE(!ca.empty());
+  REQUIRE(!cb.empty());
+  CHECK(fs::path(ca.back()).filename() == fs::path(cb.back()).filename());
+  const CheckpointBlobs x = read_checkpoint(ca.back()), y = read_checkpoint(cb.back());
+  const auto ta = agent_tensors(x.at("agent")), tb = agent_tensors(y.at("agent"));
+  REQUIRE(ta.size() == tb.size());
+  int64_t equal = 0;
+  for (size_t i = 0; i < ta.size(); ++i) equal += ta[i].first == tb[i].first && torch::equal(ta[i].second, tb[i].second);
+  CHECK(equal == int64_t(ta.size()));
+  CHECK(x.at("replay") == y.at("replay"));
+  CHECK(x.at("env") == y.at("env"));
+  CHECK(metrics_without_timing(a) == metrics_without_timing(b));
+  // the run folder holds what it promises
+  for (const char* f : {"config.json", "metrics.csv", "curves.png", "map_ids.json", "model.txt"}) {
+    INFO(f);
+    CHECK(fs::exists(fs::path(a) / f));
+  }
+  for (const auto& entry : fs::directory_iterator(ca.back())) {
+    CHECK(int64_t(fs::file_size(entry.path())) <= kMaxCheckpointFileBytes);
+  }
+  CHECK(ca.size() <= 3);
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+TEST_CASE("a diverging run stops naming the update and keeps its last good checkpoint", "[learn][trainer][faults]") {
+  test::deterministic_setup(1);
+  const std::string dir = fresh_dir("diverge");
+  TrainConfig c = tiny(dir);
+  c.critic_lr = 1e30;  // the critic's first steps overflow
+  c.actor_lr = 1e30;
+  c.checkpoint_every = 80;  // one checkpoint before the first update
+  bool stopped = false;
+  try {
+    train(c);
+  } catch (const Error& e) {
+    stopped = true;
+    const std::string what = e.what();
+    CHECK_THAT(what, Catch::Contains("diverged") && Catch::Contains("not finite"));
+    CHECK_THAT(what, Catch::Contains("checkpoint"));
+  }
+  CHECK(stopped);
+  const auto kept = list_checkpoints(dir + "/checkpoints");
+  REQUIRE(!kept.empty());  // the one written during warm-up, before any update
+  CHECK_NOTHROW(read_checkpoint(kept.back()));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("an unusable output folder is an error before training", "[learn][trainer][faults]") {
+  TrainConfig c = tiny("/proc/hexnav-cannot-be-created");
+  CHECK_THROWS_WITH(train(c), Catch::Contains("output folder"));
+  const std::string file = fresh_dir("a-file");
+  std::ofstream(file) << "x";
+  c.out = file;
+  CHECK_THROWS_WITH(train(c), Catch::Contains("output folder"));
+  fs::remove(file);
+  CHECK_THROWS_WITH(resume("/nonexistent-run"), Catch::Contains("config.json"));
+}
+
+TEST_CASE("kill -9 at random moments always resumes from the newest complete checkpoint", "[learn][trainer][faults]") {
+  const std::string dir = fresh_dir("kill");
+  TrainConfig c = tiny(dir);
+  c.steps = 800;
+  c.checkpoint_every = 40;  // checkpoints often, so kills land inside their writes too
+  c.log_every = 40;
+  std::ofstream(dir + ".json") << train_config_json(c);
+  std::mt19937 rng(7);
+  const std::string cli = HEXNAV_CLI;
+  int resumed = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    const bool have = !list_checkpoints(dir + "/checkpoints").empty();
+    const pid_t pid = ::fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      ::freopen("/dev/null", "w", stdout);
+      ::freopen("/dev/null", "w", stderr);
+      if (have) {
+        ::execl(cli.c_str(), cli.c_str(), "train", "--resume", dir.c_str(), (char*)nullptr);
+      } else {
+        fs::remove_all(dir);
+        ::execl(cli.c_str(), cli.c_str(), "train", "--config", (dir + ".json").c_str(), "--size", "small",
+                "--device", "cpu", "--no-progress", (char*)nullptr);
+      }
+      ::_exit(127);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(300 + rng() % 2500));
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    const auto checkpoints = list_checkpoints(dir + "/checkpoints");
+    if (!checkpoints.empty()) {
+      CHECK_NOTHROW(read_checkpoint(checkpoints.back()));
+      resumed += have;
+    }
+  }
+  INFO("trials that resumed a checkpoint: " << resumed);
+  CHECK(resumed > 0);
+  REQUIRE(!list_checkpoints(dir + "/checkpoints").empty());
+  const TrainResult r = resume(dir);
+  CHECK(r.env_steps == 800);
+  fs::remove_all(dir);
+  fs::remove(dir + ".json");
+}
