@@ -8,6 +8,7 @@ debian_packages=(
   libeigen3-dev libembree-dev libtorch-dev catch2 libgeos-dev libcgal-dev
   librandom123-dev nlohmann-json3-dev libcli11-dev libbenchmark-dev libstb-dev
   clang libclang-rt-14-dev
+  libopenblas0-pthread libgloo-dev
 )
 python_packages=(nanobind scikit-build-core numpy pytest gymnasium)
 
