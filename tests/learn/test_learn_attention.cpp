@@ -81,6 +81,7 @@ TEST_CASE("an attention block maps [B, L, D] queries over [B, S, D] tokens to [B
   torch::Tensor pooled = pma(y, none);
   CHECK(pooled.sizes() == c10::IntArrayRef({2, 3, 16}));
   CHECK(torch::isfinite(pooled).all().item<bool>());
-  // An empty set: both rows see the seeds alone.
-  CHECK(torch::equal(pooled[0], pooled[1]));
+  // An empty set: both rows see the seeds alone (equal up to the BLAS's
+  // per-row rounding: OpenBLAS may take another kernel path for an edge row).
+  CHECK(test::max_abs_diff(pooled[0], pooled[1]) < 1e-6);
 }

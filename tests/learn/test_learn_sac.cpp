@@ -248,3 +248,32 @@ TEST_CASE("the deterministic action is tanh of the mean; sampled actions lie in 
   CHECK(sampled.abs().max().item<double>() < 1.0);
   CHECK(!torch::equal(sampled, agent.act(obs, false)));  // the generator advances
 }
+
+TEST_CASE("on a one-step bandit the deterministic action learns the rewarded action") {
+  test::deterministic_setup(24);
+  const ModelConfig c = model_config(ModelSize::small);
+  SacConfig sc;
+  sc.actor_lr = sc.critic_lr = 1e-3;  // faster than Table 4, so a few hundred updates suffice
+  SacAgent agent(EncoderKind::hex_pma, c, sc, torch::kCPU);
+  const torch::Tensor best = torch::tensor({0.5f, -0.3f});
+  const int64_t N = 16;
+  auto distance = [&](const ObsBatch& obs) {
+    return (agent.act(obs, true) - best).norm(2, 1).mean().item<double>();
+  };
+  ObsBatch probe = test::random_obs(EncoderKind::hex_pma, c, N);
+  const double before = distance(probe);
+  for (int step = 0; step < 300; ++step) {
+    Batch b;
+    b.obs = test::random_obs(EncoderKind::hex_pma, c, N);
+    b.next_obs = b.obs;
+    b.action = torch::rand({N, 2}) * 2.0 - 1.0;  // uniform, as the warm-up's
+    b.reward = -(b.action - best).pow(2).sum(1);  // best action: (0.5, -0.3)
+    b.terminated = torch::ones({N});              // one step: no bootstrap
+    b.discount = 0.99;
+    agent.update(b);
+  }
+  const double after = distance(probe);
+  std::cout << "bandit: mean |a - a*| " << before << " before, " << after << " after 300 updates\n";
+  CHECK(after < 0.15);
+  CHECK(after < 0.5 * before);
+}
