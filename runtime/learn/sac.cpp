@@ -15,7 +15,7 @@ torch::Tensor squash_log_std(const torch::Tensor& raw) {
 
 PolicySample squashed_gaussian_sample(const torch::Tensor& mean, const torch::Tensor& log_std,
                                       const torch::Tensor& noise) {
-  const double half_log_two_pi = 0.5 * std::log(2.0 * M_PI);
+  const double half_log_two_pi = 0.5 * std::log(2.0 * 3.14159265358979323846);
   torch::Tensor u = mean + log_std.exp() * noise;  // [N, A], reparameterised
   torch::Tensor action = torch::tanh(u);           // [N, A]
   // Normal(mean, std).log_prob(u) with (u - mean) / std = noise: the same
@@ -137,14 +137,13 @@ void read_module(torch::serialize::InputArchive& archive, const std::string& key
   m.load(sub);
 }
 
-void write_optimizer(torch::serialize::OutputArchive& archive, const std::string& key,
-                     const torch::optim::Optimizer& opt) {
+void write_optimizer(torch::serialize::OutputArchive& archive, const std::string& key, const DeviceAdam& opt) {
   torch::serialize::OutputArchive sub;
   opt.save(sub);
   archive.write(key, sub);
 }
 
-void read_optimizer(torch::serialize::InputArchive& archive, const std::string& key, torch::optim::Optimizer& opt) {
+void read_optimizer(torch::serialize::InputArchive& archive, const std::string& key, DeviceAdam& opt) {
   torch::serialize::InputArchive sub;
   TORCH_CHECK(archive.try_read(key, sub), "SacAgent::load: the archive has no '", key, "'");
   opt.load(sub);
@@ -169,12 +168,9 @@ SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& 
   for (auto& p : m_target_critic->parameters()) p.set_requires_grad(false);
   m_log_alpha = torch::full({}, std::log(sac.initial_alpha), torch::TensorOptions().device(device)).requires_grad_(true);
   m_generator = make_sampling_generator(device, sac.seed);
-  m_actor_optimizer = std::make_unique<torch::optim::Adam>(m_actor->parameters(),
-                                                           torch::optim::AdamOptions(sac.actor_lr));
-  m_critic_optimizer = std::make_unique<torch::optim::Adam>(m_critic->parameters(),
-                                                            torch::optim::AdamOptions(sac.critic_lr));
-  m_alpha_optimizer = std::make_unique<torch::optim::Adam>(std::vector<torch::Tensor>{m_log_alpha},
-                                                           torch::optim::AdamOptions(sac.alpha_lr));
+  m_actor_optimizer = std::make_unique<DeviceAdam>(m_actor->parameters(), sac.actor_lr);
+  m_critic_optimizer = std::make_unique<DeviceAdam>(m_critic->parameters(), sac.critic_lr);
+  m_alpha_optimizer = std::make_unique<DeviceAdam>(std::vector<torch::Tensor>{m_log_alpha}, sac.alpha_lr);
 }
 
 torch::Tensor SacAgent::standard_normal(int64_t rows) {
@@ -264,8 +260,12 @@ void SacAgent::save(torch::serialize::OutputArchive& archive) {
 }
 
 void SacAgent::load(torch::serialize::InputArchive& archive) {
+  // Module::load may give the parameters new storage: the optimisers take
+  // the values back into their flat buffers.
   read_module(archive, "actor", *m_actor);
   read_module(archive, "critic", *m_critic);
+  m_actor_optimizer->adopt_parameters();
+  m_critic_optimizer->adopt_parameters();
   read_module(archive, "target_critic", *m_target_critic);
   torch::Tensor log_alpha;
   archive.read("log_alpha", log_alpha);

@@ -12,9 +12,9 @@
 #include <torch/nn/module.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
-#include <torch/optim/adam.h>
 #include <torch/serialize/archive.h>
 
+#include "learn/device_adam.h"
 #include "learn/encoder.h"
 #include "learn/mlp.h"
 #include "learn/model_config.h"
@@ -166,13 +166,16 @@ class SacAgent {
  public:
   // Builds the networks (parameters initialised from LibTorch's default
   // generator: seed it first for a reproducible agent), the target critic as
-  // a copy of the critic, log_alpha and the three Adam optimisers, on `device`.
+  // a copy of the critic, log_alpha and the three Adam optimisers (DeviceAdam:
+  // step counts on the device, so update() is capturable), on `device`.
   SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& sac, torch::Device device);
 
   // One SAC update, in CleanRL's order: critic step (target from the actor's
   // sample at x' and the target critics), actor step, temperature step (on a
   // fresh no-grad sample of the updated actor), Polyak update of the target
   // critics. Draws three [N, A] noise tensors from generator(), in that order.
+  // No host reads and no value-dependent shapes: on CUDA it can be captured
+  // in a CUDA graph (with batch tensors that stay in place) and replayed.
   UpdateStats update(const Batch& batch);
 
   // The policy's action [N, A] for obs, without gradients: tanh(mean) when
@@ -195,9 +198,9 @@ class SacAgent {
   Critic& target_critic() { return m_target_critic; }
   torch::Tensor& log_alpha() { return m_log_alpha; }  // 0-d, requires grad
   at::Generator& generator() { return m_generator; }
-  torch::optim::Adam& actor_optimizer() { return *m_actor_optimizer; }
-  torch::optim::Adam& critic_optimizer() { return *m_critic_optimizer; }
-  torch::optim::Adam& alpha_optimizer() { return *m_alpha_optimizer; }
+  DeviceAdam& actor_optimizer() { return *m_actor_optimizer; }
+  DeviceAdam& critic_optimizer() { return *m_critic_optimizer; }
+  DeviceAdam& alpha_optimizer() { return *m_alpha_optimizer; }
 
  private:
   torch::Tensor standard_normal(int64_t rows);  // [rows, A] from m_generator
@@ -211,9 +214,9 @@ class SacAgent {
   Critic m_target_critic{nullptr};
   torch::Tensor m_log_alpha;  // 0-d
   at::Generator m_generator;
-  std::unique_ptr<torch::optim::Adam> m_actor_optimizer;
-  std::unique_ptr<torch::optim::Adam> m_critic_optimizer;
-  std::unique_ptr<torch::optim::Adam> m_alpha_optimizer;
+  std::unique_ptr<DeviceAdam> m_actor_optimizer;   // actor: encoder and policy head
+  std::unique_ptr<DeviceAdam> m_critic_optimizer;  // critic: shared encoder and both Q heads
+  std::unique_ptr<DeviceAdam> m_alpha_optimizer;   // [log_alpha]
 };
 
 }  // namespace hexnav::learn

@@ -35,7 +35,7 @@ double hand_log_prob(const double mean[2], const double log_std[2], const double
   for (int j = 0; j < 2; ++j) {
     const double u = mean[j] + std::exp(log_std[j]) * noise[j];
     const double a = std::tanh(u);
-    lp += -0.5 * noise[j] * noise[j] - log_std[j] - 0.5 * std::log(2.0 * M_PI) - std::log(1.0 - a * a + 1e-6);
+    lp += -0.5 * noise[j] * noise[j] - log_std[j] - 0.5 * std::log(2.0 * 3.14159265358979323846) - std::log(1.0 - a * a + 1e-6);
   }
   return lp;
 }

@@ -1,0 +1,79 @@
+#include "learn/device_adam.h"
+
+#include <torch/torch.h>
+
+namespace hexnav::learn {
+
+DeviceAdam::DeviceAdam(std::vector<torch::Tensor> params, double lr, double beta1, double beta2, double eps)
+    : m_params(std::move(params)), m_lr(lr), m_beta1(beta1), m_beta2(beta2), m_eps(eps) {
+  TORCH_CHECK(!m_params.empty(), "DeviceAdam: no parameters");
+  int64_t total = 0;
+  for (const auto& p : m_params) {
+    TORCH_CHECK(p.scalar_type() == torch::kFloat32, "DeviceAdam: parameters must be float32, got ", p.scalar_type());
+    TORCH_CHECK(p.device() == m_params[0].device(), "DeviceAdam: parameters on ", p.device(), " and ",
+                m_params[0].device());
+    total += p.numel();
+  }
+  auto options = m_params[0].options().requires_grad(false);
+  m_flat_parameters = torch::zeros({total}, options);
+  m_flat_gradients = torch::zeros({total}, options);
+  m_exp_avg = torch::zeros({total}, options);
+  m_exp_avg_sq = torch::zeros({total}, options);
+  m_step = torch::zeros({}, options.dtype(torch::kFloat64));
+  adopt_parameters();
+}
+
+void DeviceAdam::adopt_parameters() {
+  torch::NoGradGuard no_grad;
+  int64_t offset = 0;
+  for (auto& p : m_params) {
+    const int64_t n = p.numel();
+    torch::Tensor values = p.detach().contiguous().view({-1});
+    m_flat_parameters.narrow(0, offset, n).copy_(values);
+    std::vector<int64_t> sizes = p.sizes().vec();
+    std::vector<int64_t> strides(sizes.size());
+    int64_t stride = 1;
+    for (size_t d = sizes.size(); d-- > 0;) {
+      strides[d] = stride;
+      stride *= sizes[d];
+    }
+    p.set_(m_flat_parameters.storage(), m_flat_parameters.storage_offset() + offset, sizes, strides);
+    p.mutable_grad() = m_flat_gradients.narrow(0, offset, n).view(sizes);
+    offset += n;
+  }
+}
+
+void DeviceAdam::zero_grad() { m_flat_gradients.zero_(); }
+
+void DeviceAdam::step() {
+  torch::NoGradGuard no_grad;
+  m_step.add_(1.0);
+  torch::Tensor bias_correction1 = 1.0 - torch::pow(m_beta1, m_step);                // 0-d float64
+  torch::Tensor bias_correction2_sqrt = (1.0 - torch::pow(m_beta2, m_step)).sqrt();  // 0-d float64
+  torch::Tensor step_size = (m_lr / bias_correction1).to(torch::kFloat32);           // 0-d
+  const torch::Tensor& g = m_flat_gradients;
+  m_exp_avg.mul_(m_beta1).add_(g, 1.0 - m_beta1);
+  m_exp_avg_sq.mul_(m_beta2).addcmul_(g, g, 1.0 - m_beta2);
+  torch::Tensor denom = (m_exp_avg_sq.sqrt() / bias_correction2_sqrt.to(torch::kFloat32)).add_(m_eps);  // [P]
+  m_flat_parameters.sub_(m_exp_avg / denom * step_size);
+}
+
+void DeviceAdam::save(torch::serialize::OutputArchive& archive) const {
+  archive.write("exp_avg", m_exp_avg);
+  archive.write("exp_avg_sq", m_exp_avg_sq);
+  archive.write("step", m_step);
+}
+
+void DeviceAdam::load(torch::serialize::InputArchive& archive) {
+  torch::NoGradGuard no_grad;
+  for (auto [key, target] : {std::pair<const char*, torch::Tensor*>{"exp_avg", &m_exp_avg},
+                             {"exp_avg_sq", &m_exp_avg_sq}, {"step", &m_step}}) {
+    torch::Tensor value;
+    archive.read(key, value);
+    TORCH_CHECK(value.sizes() == target->sizes(), "DeviceAdam::load: '", key, "' has shape ", value.sizes(),
+                ", this optimiser's is ", target->sizes());
+    target->copy_(value);
+  }
+}
+
+}  // namespace hexnav::learn

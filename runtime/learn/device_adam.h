@@ -1,0 +1,54 @@
+#pragma once
+// Adam whose whole state lives on the parameters' device, so that a step can
+// be captured in a CUDA graph (LEARNER-NOTES: torch::optim::Adam keeps its
+// step count on the host and cannot be). The parameters are re-pointed into
+// one flat buffer and their gradients are views of another, which is also
+// the buffer a multi-GPU all-reduce sums (DESIGN section 5, "Multi-GPU").
+// The maths is torch.optim.Adam's (no weight decay, no AMSGrad):
+//   m <- b1 m + (1 - b1) g,  v <- b2 v + (1 - b2) g^2,  t <- t + 1,
+//   p <- p - lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps).
+#include <vector>
+
+#include <torch/serialize/archive.h>
+#include <torch/types.h>
+
+namespace hexnav::learn {
+
+class DeviceAdam {
+ public:
+  // params: float32 leaf tensors on one device, each used once; lr, betas and
+  // eps as torch.optim.Adam's (defaults: 0.9, 0.999, 1e-8).
+  DeviceAdam(std::vector<torch::Tensor> params, double lr, double beta1 = 0.9, double beta2 = 0.999,
+             double eps = 1e-8);
+
+  // Zeroes the flat gradient buffer (every parameter's .grad() is a view of it).
+  void zero_grad();
+  // One Adam step from the gradients in the flat buffer. No host reads, no
+  // allocation that depends on values: capturable.
+  void step();
+
+  // After something replaced the parameters' storage (Module::load does):
+  // copies their values into the flat buffer and re-points them into it.
+  void adopt_parameters();
+
+  // The state (moments, step count), not the parameters; load copies into
+  // the existing buffers, so a captured graph keeps reading them.
+  void save(torch::serialize::OutputArchive& archive) const;
+  void load(torch::serialize::InputArchive& archive);
+
+  torch::Tensor& flat_parameters() { return m_flat_parameters; }  // [P] float32
+  torch::Tensor& flat_gradients() { return m_flat_gradients; }    // [P] float32
+  const torch::Tensor& step_count() const { return m_step; }      // 0-d float64, on the device
+  int64_t size() const { return m_flat_parameters.numel(); }
+
+ private:
+  std::vector<torch::Tensor> m_params;
+  double m_lr, m_beta1, m_beta2, m_eps;
+  torch::Tensor m_flat_parameters;  // [P]
+  torch::Tensor m_flat_gradients;   // [P]
+  torch::Tensor m_exp_avg;          // [P] first moment
+  torch::Tensor m_exp_avg_sq;       // [P] second moment
+  torch::Tensor m_step;             // 0-d float64, steps taken
+};
+
+}  // namespace hexnav::learn
