@@ -177,6 +177,10 @@ torch::Tensor SacAgent::standard_normal(int64_t rows) {
   return torch::randn({rows, m_model.action_dim}, m_generator, torch::TensorOptions().device(m_device));
 }
 
+void SacAgent::reduce_gradients(DeviceAdam& optimizer) {
+  if (m_reduce_gradients) m_reduce_gradients(optimizer.flat_gradients());
+}
+
 UpdateStats SacAgent::update(const Batch& batch) {
   const int64_t N = batch.action.size(0);
   TORCH_CHECK(batch.action.dim() == 2 && batch.action.size(1) == m_model.action_dim, "Batch.action has shape ",
@@ -202,6 +206,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   torch::Tensor qf_loss = critic_loss(qf1_a_values, qf2_a_values, next_q_value);
   m_critic_optimizer->zero_grad();
   qf_loss.backward();
+  reduce_gradients(*m_critic_optimizer);
   m_critic_optimizer->step();
   stats.critic_loss = qf_loss.detach();
   stats.q1 = qf1_a_values.detach().mean();
@@ -220,6 +225,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
   m_actor_optimizer->zero_grad();
   policy_loss.backward();
+  reduce_gradients(*m_actor_optimizer);
   m_actor_optimizer->step();
   stats.actor_loss = policy_loss.detach();
   stats.entropy = -pi.log_prob.detach().mean();
@@ -233,6 +239,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
   m_alpha_optimizer->zero_grad();
   alpha_loss.backward();
+  reduce_gradients(*m_alpha_optimizer);
   m_alpha_optimizer->step();
   stats.temperature_loss = alpha_loss.detach();
 

@@ -5,6 +5,7 @@
 // temperature. The losses are free functions in the order and with the
 // names of CleanRL's sac_continuous_action.py; SacAgent::update runs them.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <utility>
 
@@ -178,6 +179,14 @@ class SacAgent {
   // in a CUDA graph (with batch tensors that stay in place) and replayed.
   UpdateStats update(const Batch& batch);
 
+  // Called with each optimiser's flat gradient buffer [P] between its
+  // backward and its step (critic, actor, temperature, in that order): the
+  // place for a multi-GPU all-reduce (sum, then divide by the world size),
+  // done in place. Empty: nothing is called.
+  void set_gradient_reducer(std::function<void(torch::Tensor& flat_gradients)> reducer) {
+    m_reduce_gradients = std::move(reducer);
+  }
+
   // The policy's action [N, A] for obs, without gradients: tanh(mean) when
   // deterministic (evaluation), else a sample from the agent's generator.
   torch::Tensor act(const ObsBatch& obs, bool deterministic);
@@ -204,6 +213,7 @@ class SacAgent {
 
  private:
   torch::Tensor standard_normal(int64_t rows);  // [rows, A] from m_generator
+  void reduce_gradients(DeviceAdam& optimizer);
 
   EncoderKind m_kind;
   ModelConfig m_model;
@@ -217,6 +227,7 @@ class SacAgent {
   std::unique_ptr<DeviceAdam> m_actor_optimizer;   // actor: encoder and policy head
   std::unique_ptr<DeviceAdam> m_critic_optimizer;  // critic: shared encoder and both Q heads
   std::unique_ptr<DeviceAdam> m_alpha_optimizer;   // [log_alpha]
+  std::function<void(torch::Tensor&)> m_reduce_gradients;
 };
 
 }  // namespace hexnav::learn

@@ -277,3 +277,25 @@ TEST_CASE("on a one-step bandit the deterministic action learns the rewarded act
   CHECK(after < 0.15);
   CHECK(after < 0.5 * before);
 }
+
+TEST_CASE("the gradient reducer sees each optimiser's flat gradients between backward and step") {
+  test::deterministic_setup(25);
+  const ModelConfig c = model_config(ModelSize::small);
+  SacAgent agent(EncoderKind::transformer, c, SacConfig{}, torch::kCPU);
+  std::vector<int64_t> sizes;
+  agent.set_gradient_reducer([&](torch::Tensor& flat) {
+    sizes.push_back(flat.numel());
+    flat.zero_();  // a reducer that cancels every gradient: Adam then moves nothing
+  });
+  std::vector<torch::Tensor> before;
+  for (auto& p : agent.actor()->parameters()) before.push_back(p.detach().clone());
+  const double log_alpha = agent.log_alpha().item<double>();
+  agent.update(random_batch(EncoderKind::transformer, c, 8));
+  REQUIRE(sizes.size() == 3);
+  CHECK(sizes[0] == agent.critic_optimizer().size());
+  CHECK(sizes[1] == agent.actor_optimizer().size());
+  CHECK(sizes[2] == 1);
+  auto after = agent.actor()->parameters();
+  for (size_t i = 0; i < before.size(); ++i) CHECK(torch::equal(before[i], after[i]));
+  CHECK(agent.log_alpha().item<double>() == log_alpha);
+}
