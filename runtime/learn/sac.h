@@ -5,6 +5,7 @@
 // temperature. The losses are free functions in the order and with the
 // names of CleanRL's sac_continuous_action.py; SacAgent::update runs them.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <utility>
 
@@ -12,9 +13,9 @@
 #include <torch/nn/module.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
-#include <torch/optim/adam.h>
 #include <torch/serialize/archive.h>
 
+#include "learn/device_adam.h"
 #include "learn/encoder.h"
 #include "learn/mlp.h"
 #include "learn/model_config.h"
@@ -166,14 +167,25 @@ class SacAgent {
  public:
   // Builds the networks (parameters initialised from LibTorch's default
   // generator: seed it first for a reproducible agent), the target critic as
-  // a copy of the critic, log_alpha and the three Adam optimisers, on `device`.
+  // a copy of the critic, log_alpha and the three Adam optimisers (DeviceAdam:
+  // step counts on the device, so update() is capturable), on `device`.
   SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& sac, torch::Device device);
 
   // One SAC update, in CleanRL's order: critic step (target from the actor's
   // sample at x' and the target critics), actor step, temperature step (on a
   // fresh no-grad sample of the updated actor), Polyak update of the target
   // critics. Draws three [N, A] noise tensors from generator(), in that order.
+  // No host reads and no value-dependent shapes: on CUDA it can be captured
+  // in a CUDA graph (with batch tensors that stay in place) and replayed.
   UpdateStats update(const Batch& batch);
+
+  // Called with each optimiser's flat gradient buffer [P] between its
+  // backward and its step (critic, actor, temperature, in that order): the
+  // place for a multi-GPU all-reduce (sum, then divide by the world size),
+  // done in place. Empty: nothing is called.
+  void set_gradient_reducer(std::function<void(torch::Tensor& flat_gradients)> reducer) {
+    m_reduce_gradients = std::move(reducer);
+  }
 
   // The policy's action [N, A] for obs, without gradients: tanh(mean) when
   // deterministic (evaluation), else a sample from the agent's generator.
@@ -195,12 +207,13 @@ class SacAgent {
   Critic& target_critic() { return m_target_critic; }
   torch::Tensor& log_alpha() { return m_log_alpha; }  // 0-d, requires grad
   at::Generator& generator() { return m_generator; }
-  torch::optim::Adam& actor_optimizer() { return *m_actor_optimizer; }
-  torch::optim::Adam& critic_optimizer() { return *m_critic_optimizer; }
-  torch::optim::Adam& alpha_optimizer() { return *m_alpha_optimizer; }
+  DeviceAdam& actor_optimizer() { return *m_actor_optimizer; }
+  DeviceAdam& critic_optimizer() { return *m_critic_optimizer; }
+  DeviceAdam& alpha_optimizer() { return *m_alpha_optimizer; }
 
  private:
   torch::Tensor standard_normal(int64_t rows);  // [rows, A] from m_generator
+  void reduce_gradients(DeviceAdam& optimizer);
 
   EncoderKind m_kind;
   ModelConfig m_model;
@@ -211,9 +224,10 @@ class SacAgent {
   Critic m_target_critic{nullptr};
   torch::Tensor m_log_alpha;  // 0-d
   at::Generator m_generator;
-  std::unique_ptr<torch::optim::Adam> m_actor_optimizer;
-  std::unique_ptr<torch::optim::Adam> m_critic_optimizer;
-  std::unique_ptr<torch::optim::Adam> m_alpha_optimizer;
+  std::unique_ptr<DeviceAdam> m_actor_optimizer;   // actor: encoder and policy head
+  std::unique_ptr<DeviceAdam> m_critic_optimizer;  // critic: shared encoder and both Q heads
+  std::unique_ptr<DeviceAdam> m_alpha_optimizer;   // [log_alpha]
+  std::function<void(torch::Tensor&)> m_reduce_gradients;
 };
 
 }  // namespace hexnav::learn

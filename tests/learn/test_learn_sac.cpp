@@ -35,7 +35,7 @@ double hand_log_prob(const double mean[2], const double log_std[2], const double
   for (int j = 0; j < 2; ++j) {
     const double u = mean[j] + std::exp(log_std[j]) * noise[j];
     const double a = std::tanh(u);
-    lp += -0.5 * noise[j] * noise[j] - log_std[j] - 0.5 * std::log(2.0 * M_PI) - std::log(1.0 - a * a + 1e-6);
+    lp += -0.5 * noise[j] * noise[j] - log_std[j] - 0.5 * std::log(2.0 * 3.14159265358979323846) - std::log(1.0 - a * a + 1e-6);
   }
   return lp;
 }
@@ -247,4 +247,55 @@ TEST_CASE("the deterministic action is tanh of the mean; sampled actions lie in 
   CHECK(sampled.sizes() == c10::IntArrayRef({5, 2}));
   CHECK(sampled.abs().max().item<double>() < 1.0);
   CHECK(!torch::equal(sampled, agent.act(obs, false)));  // the generator advances
+}
+
+TEST_CASE("on a one-step bandit the deterministic action learns the rewarded action") {
+  test::deterministic_setup(24);
+  const ModelConfig c = model_config(ModelSize::small);
+  SacConfig sc;
+  sc.actor_lr = sc.critic_lr = 1e-3;  // faster than Table 4, so a few hundred updates suffice
+  SacAgent agent(EncoderKind::hex_pma, c, sc, torch::kCPU);
+  const torch::Tensor best = torch::tensor({0.5f, -0.3f});
+  const int64_t N = 16;
+  auto distance = [&](const ObsBatch& obs) {
+    return (agent.act(obs, true) - best).norm(2, 1).mean().item<double>();
+  };
+  ObsBatch probe = test::random_obs(EncoderKind::hex_pma, c, N);
+  const double before = distance(probe);
+  for (int step = 0; step < 300; ++step) {
+    Batch b;
+    b.obs = test::random_obs(EncoderKind::hex_pma, c, N);
+    b.next_obs = b.obs;
+    b.action = torch::rand({N, 2}) * 2.0 - 1.0;  // uniform, as the warm-up's
+    b.reward = -(b.action - best).pow(2).sum(1);  // best action: (0.5, -0.3)
+    b.terminated = torch::ones({N});              // one step: no bootstrap
+    b.discount = 0.99;
+    agent.update(b);
+  }
+  const double after = distance(probe);
+  std::cout << "bandit: mean |a - a*| " << before << " before, " << after << " after 300 updates\n";
+  CHECK(after < 0.15);
+  CHECK(after < 0.5 * before);
+}
+
+TEST_CASE("the gradient reducer sees each optimiser's flat gradients between backward and step") {
+  test::deterministic_setup(25);
+  const ModelConfig c = model_config(ModelSize::small);
+  SacAgent agent(EncoderKind::transformer, c, SacConfig{}, torch::kCPU);
+  std::vector<int64_t> sizes;
+  agent.set_gradient_reducer([&](torch::Tensor& flat) {
+    sizes.push_back(flat.numel());
+    flat.zero_();  // a reducer that cancels every gradient: Adam then moves nothing
+  });
+  std::vector<torch::Tensor> before;
+  for (auto& p : agent.actor()->parameters()) before.push_back(p.detach().clone());
+  const double log_alpha = agent.log_alpha().item<double>();
+  agent.update(random_batch(EncoderKind::transformer, c, 8));
+  REQUIRE(sizes.size() == 3);
+  CHECK(sizes[0] == agent.critic_optimizer().size());
+  CHECK(sizes[1] == agent.actor_optimizer().size());
+  CHECK(sizes[2] == 1);
+  auto after = agent.actor()->parameters();
+  for (size_t i = 0; i < before.size(); ++i) CHECK(torch::equal(before[i], after[i]));
+  CHECK(agent.log_alpha().item<double>() == log_alpha);
 }
