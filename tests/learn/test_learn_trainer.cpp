@@ -88,15 +88,18 @@ std::vector<std::pair<std::string, torch::Tensor>> agent_tensors(const std::vect
     for (const auto& p : m->named_parameters()) out.emplace_back(p.key(), p.value().detach().clone());
   }
   out.emplace_back("log_alpha", agent.log_alpha().detach().clone());
-  for (torch::optim::Adam* opt : {&agent.actor_optimizer(), &agent.critic_optimizer(), &agent.alpha_optimizer()}) {
-    for (const auto& group : opt->param_groups()) {
-      for (const auto& p : group.params()) {
-        auto it = opt->state().find(c10::guts::to_string(p.unsafeGetTensorImpl()));
-        if (it == opt->state().end()) continue;
-        const auto& st = static_cast<const torch::optim::AdamParamState&>(*it->second);
-        out.emplace_back("adam.exp_avg", st.exp_avg().clone());
-        out.emplace_back("adam.exp_avg_sq", st.exp_avg_sq().clone());
-      }
+  for (DeviceAdam* opt : {&agent.actor_optimizer(), &agent.critic_optimizer(), &agent.alpha_optimizer()}) {
+    torch::serialize::OutputArchive saved;
+    opt->save(saved);
+    std::ostringstream bytes;
+    saved.save_to(bytes);
+    torch::serialize::InputArchive back;
+    std::istringstream again(bytes.str());
+    back.load_from(again);
+    for (const char* key : {"exp_avg", "exp_avg_sq", "step"}) {
+      torch::Tensor t;
+      back.read(key, t);
+      out.emplace_back(std::string("adam.") + key, t);
     }
   }
   return out;
