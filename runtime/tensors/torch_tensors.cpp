@@ -1,5 +1,7 @@
 #include "tensors/torch_tensors.h"
 
+#include <torch/cuda.h>
+
 #include <torch/torch.h>
 
 namespace hexnav {
@@ -38,7 +40,12 @@ void step_with(BatchEnv& env, const torch::Tensor& actions) {
   TORCH_CHECK(actions.is_contiguous(), "hexnav: actions must be contiguous");
   TORCH_CHECK(actions.is_cuda() == on_cuda, "hexnav: actions must be on the env's device (",
               on_cuda ? "cuda" : "cpu", "), got ", actions.device());
+  // The env queues its work on its own stream, LibTorch on its current one:
+  // the actions are complete before the step reads them, and the step's
+  // outputs before LibTorch reads them.
+  if (on_cuda) torch::cuda::synchronize();
   env.step(actions.data_ptr<float>());
+  if (on_cuda) env.synchronize();
 }
 
 std::map<std::string, torch::Tensor> observe_states_with(BatchEnv& env, const torch::Tensor& map_ids,
@@ -84,7 +91,9 @@ std::map<std::string, torch::Tensor> observe_states_with(BatchEnv& env, const to
   } else {
     views = env.state_observation_buffers(n);
   }
+  if (on_cuda) torch::cuda::synchronize();  // inputs complete (see step_with)
   env.observe_states(map_ids.data_ptr<int32_t>(), positions.data_ptr<float>(), goals.data_ptr<float>(), n, views);
+  if (on_cuda) env.synchronize();
   std::map<std::string, torch::Tensor> result;
   for (const BufferView& v : views) result[v.name.substr(4)] = out ? out->at(v.name.substr(4)) : as_tensor(v);
   return result;

@@ -20,7 +20,10 @@ torch::Tensor as_tensor(const BufferView& view);
 std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
 
 // Steps `env` with actions from a float32 [B, 2] tensor on the env's device;
-// TORCH_CHECK-style errors print the actual shape, dtype and device.
+// TORCH_CHECK-style errors print the actual shape, dtype and device. On
+// CUDA it waits for the device before and after (LibTorch's stream and the
+// env's are ordered; an error the device found is raised here): eager
+// training code needs no stream handling of its own.
 void step_with(BatchEnv& env, const torch::Tensor& actions);
 
 // Observations of N stored states (BatchEnv::observe_states): map_ids int32
