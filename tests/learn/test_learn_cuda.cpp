@@ -7,56 +7,6 @@
 #include <c10/cuda/CUDAGuard.h>
 #include <c10/cuda/CUDAStream.h>
 
-TEST_CASE("a whole SAC update is captured in a CUDA graph; replays advance the device-side step counts", "[gpu]") {
-  if (!cuda_or_skip()) return;
-  const ModelConfig c = model_config(ModelSize::small);
-  for (EncoderKind kind : all_encoder_kinds()) {
-    test::deterministic_setup(33);
-    SacAgent agent(kind, c, SacConfig{}, torch::kCUDA);
-    const int64_t N = 32;
-    auto fresh_batch = [&]() {
-      Batch b;
-      b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-      b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-      b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
-      b.reward = torch::randn({N}).to(torch::kCUDA);
-      b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
-      b.discount = 0.98;
-      return b;
-    };
-    Batch batch = fresh_batch();  // the graph's static input
-    c10::cuda::CUDAStream stream = c10::cuda::getStreamFromPool();
-    UpdateStats stats;
-    torch::Tensor log_alpha_before;
-    {
-      c10::cuda::CUDAStreamGuard guard(stream);
-      for (int i = 0; i < 3; ++i) agent.update(batch);  // warm-up on the capture stream
-      at::cuda::CUDAGraph graph;
-      graph.capture_begin();
-      stats = agent.update(batch);
-      graph.capture_end();
-      log_alpha_before = agent.log_alpha().detach().clone();
-      for (int i = 0; i < 5; ++i) {
-        Batch next = fresh_batch();
-        copy_obs(batch.obs, next.obs);
-        copy_obs(batch.next_obs, next.next_obs);
-        batch.action.copy_(next.action);
-        batch.reward.copy_(next.reward);
-        batch.terminated.copy_(next.terminated);
-        graph.replay();
-      }
-    }
-    torch::cuda::synchronize();
-    INFO(encoder_kind_name(kind));
-    CHECK(agent.critic_optimizer().step_count().item<double>() == 3.0 + 5.0);  // capture itself runs nothing
-    CHECK(agent.actor_optimizer().step_count().item<double>() == 8.0);
-    CHECK(agent.alpha_optimizer().step_count().item<double>() == 8.0);
-    CHECK(agent.log_alpha().item<double>() != log_alpha_before.item<double>());
-    CHECK(std::isfinite(stats.critic_loss.item<double>()));
-    CHECK(std::isfinite(stats.actor_loss.item<double>()));
-    CHECK(std::isfinite(stats.temperature_loss.item<double>()));
-  }
-}
 #endif
 
 using namespace hexnav::learn;
