@@ -189,6 +189,10 @@ UpdateStats SacAgent::update(const Batch& batch) {
               ", expected [", N, "]");
   TORCH_CHECK(batch.terminated.sizes() == c10::IntArrayRef({N}), "Batch.terminated has shape ",
               batch.terminated.sizes(), ", expected [", N, "]");
+  check_obs_batch(batch.obs, m_kind, m_model);
+  check_obs_batch(batch.next_obs, m_kind, m_model);
+  TORCH_CHECK(batch.obs.batch_size() == N && batch.next_obs.batch_size() == N, "Batch: obs has ",
+              batch.obs.batch_size(), " rows and next_obs ", batch.next_obs.batch_size(), " for ", N, " actions");
   UpdateStats stats;
   torch::Tensor alpha = m_log_alpha.exp().detach();  // 0-d
   stats.alpha = alpha;
@@ -249,6 +253,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
 }
 
 torch::Tensor SacAgent::act(const ObsBatch& obs, bool deterministic) {
+  check_obs_batch(obs, m_kind, m_model);
   torch::NoGradGuard no_grad;
   auto [mean, log_std] = m_actor->forward(obs);
   if (deterministic) return torch::tanh(mean);

@@ -175,6 +175,7 @@ class SacAgent {
   // sample at x' and the target critics), actor step, temperature step (on a
   // fresh no-grad sample of the updated actor), Polyak update of the target
   // critics. Draws three [N, A] noise tensors from generator(), in that order.
+  // Checks the batch's shapes (check_obs_batch; c10::Error naming the field).
   // No host reads and no value-dependent shapes: on CUDA it can be captured
   // in a CUDA graph (with batch tensors that stay in place) and replayed.
   UpdateStats update(const Batch& batch);
