@@ -1,7 +1,10 @@
+#include <torch/torch.h>
+
+// LibTorch's headers define CHECK (glog's in 1.13, c10's in 2.11); Catch's
+// must win, so it is included after them with theirs undefined.
+#undef CHECK
 #define CATCH_CONFIG_MAIN
 #include <catch2/catch.hpp>
-
-#include <torch/torch.h>
 
 #include "env/batch_env.h"
 #include "env/random_policy.h"
