@@ -767,59 +767,49 @@ void step(PyBatchEnv& self, nb::handle actions, bool sync) {
   }
 }
 
-// The env's buffers as arrays over its own memory: NumPy arrays for host
-// buffers, PyTorch tensors (DLPack) for CUDA buffers. Each array holds a
-// reference to the env object, so the memory outlives neither.
+// An array over `v` (memory the env owns) holding a reference to `owner`:
+// NumPy for host buffers (read-only where `read_only`), a PyTorch tensor
+// (DLPack) for CUDA buffers.
+nb::object array_of(nb::handle owner, const BufferView& v, bool read_only) {
+  std::vector<size_t> shape(v.shape.begin(), v.shape.end());
+  if (v.device == DeviceKind::cpu && read_only) {
+    nb::ndarray<nb::numpy, nb::ro> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                                     nb::device::cpu::value, 0);
+    return a.cast(nb::rv_policy::reference);
+  }
+  if (v.device == DeviceKind::cpu) {
+    nb::ndarray<nb::numpy> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                             nb::device::cpu::value, 0);
+    return a.cast(nb::rv_policy::reference);
+  }
+  nb::ndarray<nb::pytorch> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
+                             nb::device::cuda::value, v.device_index);
+  try {
+    return a.cast(nb::rv_policy::reference);
+  } catch (nb::python_error& e) {
+    fail("the CUDA buffers are handed out as PyTorch tensors, and PyTorch could not be used (" +
+         std::string(e.what()) + ")");
+  }
+}
+
+// The env's buffers as arrays over its own memory (each holds a reference
+// to the env object, so the memory outlives neither). The state is written
+// only by the environment: a slot or position written from Python would be
+// read by the next step, so host state views are read-only.
 nb::dict buffers(PyBatchEnv& self) {
   nb::handle owner = nb::find(&self);
   nb::dict out;
-  for (const BufferView& v : self.views()) {
-    std::vector<size_t> shape(v.shape.begin(), v.shape.end());
-    nb::object array;
-    if (v.device == DeviceKind::cpu && v.name.rfind("state/", 0) == 0) {
-      // the state is written only by the environment: a slot or position
-      // written from Python would be read by the next step (set_state is the
-      // validated way in)
-      nb::ndarray<nb::numpy, nb::ro> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
-                                       nb::device::cpu::value, 0);
-      array = a.cast(nb::rv_policy::reference);
-    } else if (v.device == DeviceKind::cpu) {
-      nb::ndarray<nb::numpy> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
-                               nb::device::cpu::value, 0);
-      array = a.cast(nb::rv_policy::reference);
-    } else {
-      nb::ndarray<nb::pytorch> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
-                                 nb::device::cuda::value, v.device_index);
-      try {
-        array = a.cast(nb::rv_policy::reference);
-      } catch (nb::python_error& e) {
-        fail("buffers: the CUDA buffers are handed out as PyTorch tensors, and PyTorch could not be used (" +
-             std::string(e.what()) + ")");
-      }
-    }
-    out[v.name.c_str()] = array;
-  }
+  for (const BufferView& v : self.views()) out[v.name.c_str()] = array_of(owner, v, v.name.rfind("state/", 0) == 0);
   return out;
 }
 
-// Arrays over `views` (memory the env owns), holding a reference to the env.
+// Arrays over `views`, named without the prefix `strip`.
 nb::dict arrays_of(PyBatchEnv& self, const std::vector<BufferView>& views, const std::string& strip = "") {
   nb::handle owner = nb::find(&self);
   nb::dict out;
   for (const BufferView& v : views) {
-    std::vector<size_t> shape(v.shape.begin(), v.shape.end());
-    nb::object array;
-    if (v.device == DeviceKind::cpu) {
-      nb::ndarray<nb::numpy> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
-                               nb::device::cpu::value, 0);
-      array = a.cast(nb::rv_policy::reference);
-    } else {
-      nb::ndarray<nb::pytorch> a(v.data, shape.size(), shape.data(), owner, nullptr, dlpack_dtype_of(v.dtype),
-                                 nb::device::cuda::value, v.device_index);
-      array = a.cast(nb::rv_policy::reference);
-    }
     const std::string name = v.name.compare(0, strip.size(), strip) == 0 ? v.name.substr(strip.size()) : v.name;
-    out[name.c_str()] = array;
+    out[name.c_str()] = array_of(owner, v, false);
   }
   return out;
 }
