@@ -61,12 +61,20 @@ if(HEXNAV_TORCH)
   file(GLOB hexnav_learn_sources CONFIGURE_DEPENDS learn/*.cpp)
   add_library(hexnav_learn STATIC ${hexnav_learn_sources})
   target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime
+  target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime hexnav_eval
                         PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
 endif()
 
-# eval: the oracle planner (exact shortest paths through the free space).
-# CGAL stays inside eval/exact_cgal.cpp.
+# eval: the oracle planner (exact shortest paths through the free space) and
+# the evaluation protocol (splits, episodes, metrics, contact sheets; no
+# LibTorch: the learned policy lives in learn/). CGAL stays inside
+# eval/exact_cgal.cpp.
 file(GLOB hexnav_eval_sources CONFIGURE_DEPENDS eval/*.cpp)
 add_library(hexnav_eval STATIC ${hexnav_eval_sources})
-target_link_libraries(hexnav_eval PUBLIC hexnav_maps PRIVATE hexnav_flags OpenMP::OpenMP_CXX CGAL::CGAL)
+target_link_libraries(hexnav_eval PUBLIC hexnav_maps hexnav_runtime
+                      PRIVATE hexnav_flags hexnav_render OpenMP::OpenMP_CXX CGAL::CGAL nlohmann_json::nlohmann_json)
+if(HEXNAV_CUDA)
+  # eval/device_copy.cpp reads the CUDA backend's buffers back
+  target_link_libraries(hexnav_eval PRIVATE CUDA::cudart)
+  target_compile_definitions(hexnav_eval PRIVATE HEXNAV_WITH_CUDA)
+endif()

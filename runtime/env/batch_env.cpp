@@ -23,6 +23,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.tries_per_level = c.reset.tries_per_level;
   sp.fixed_difficulty = c.reset.fixed_difficulty;
   sp.no_sight_probability = c.reset.no_sight_probability;
+  sp.goal_in_start_component = c.reset.goal_in_start_component;
   sp.seed = seed;
   return sp;
 }

@@ -56,6 +56,11 @@ struct ResetConfig {
   // with probability no_sight_probability * t (DESIGN section 2: 0.5); 1
   // makes every hard task one without line of sight (the learning test).
   float no_sight_probability = 0.5f;
+  // The reachability rule (DESIGN section 2): the goal is drawn from the
+  // start's connected component of the free space, so every task has a path.
+  // Off: the goal is drawn from the whole free space (tasks without a path
+  // happen on maps of several components; the evaluation counts them).
+  bool goal_in_start_component = true;
 };
 
 struct EnvConfig {

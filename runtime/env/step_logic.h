@@ -39,6 +39,7 @@ struct StepParams {
   int32_t tries_per_level = 64;
   float fixed_difficulty = -1.0f; // < 0: the curriculum draws t
   float no_sight_probability = 0.5f;  // times t: the chance a reset asks for no line of sight
+  bool goal_in_start_component = true;  // the reachability rule (ResetConfig)
   uint64_t seed = 0;
 };
 
@@ -93,12 +94,14 @@ HEXNAV_HD int32_t choose_map_slot(const RngStream& rng, uint32_t episode, int32_
 
 // A try's start and goal, from one draw each: the start uniform over the
 // free space, the goal uniform over the start's connected component (so
-// every task has a path). With one component (most maps) both come from
-// the whole free space and their area-table searches run together.
-HEXNAV_HD void sample_two_free_points(const MapView& m, const RngWords& w0, const RngWords& w1, Vec2* p0, Vec2* p1) {
+// every task has a path). With one component (most maps), or with the
+// reachability rule off (`same_component` false), both come from the whole
+// free space and their area-table searches run together.
+HEXNAV_HD void sample_two_free_points(const MapView& m, const RngWords& w0, const RngWords& w1, Vec2* p0, Vec2* p1,
+                                      bool same_component = true) {
   const float u[2] = {uniform01(w0.w[0]), uniform01(w1.w[0])};
   int32_t t[2];
-  if (m.num_components == 1) {
+  if (m.num_components == 1 || !same_component) {
     pick_by_guided_cdf_n<2>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
   } else {
     pick_by_guided_cdf_n<1>(m.free_area_cdf, m.free_area_guide, m.free_guide_bits, u, t);
@@ -161,7 +164,8 @@ HEXNAV_HD TryCheck check_try(const MapView& m, const RngStream& rng, uint32_t ep
   const bool upper = level < 3, lower = level < 4;
   Vec2 s, g;
   sample_two_free_points(m, rng.draw(RngPurpose::reset_start, episode, uint32_t(attempt)),
-                         rng.draw(RngPurpose::reset_goal, episode, uint32_t(attempt)), &s, &g);
+                         rng.draw(RngPurpose::reset_goal, episode, uint32_t(attempt)), &s, &g,
+                         sp.goal_in_start_component);
   *out = {s, g};
   if (s == g) return TryCheck::rejected;
   if (periphery && !(distance_to_border(s) <= 0.15f)) return TryCheck::rejected;
