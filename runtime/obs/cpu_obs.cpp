@@ -190,6 +190,7 @@ void build_hex_observation(const MapView& m, Vec2 pos, Vec2 goal, const HexConfi
     batch += kept;
     ++rows;
   }
+  h.rows = rows;
   grow(h.features.rows, std::size_t(batch) * kTriangleFeatures);
   obs_detail::feature_rows(frame, s, h.features, batch, h.features.rows.data());
 
@@ -250,6 +251,24 @@ void build_tris_observation(const MapView& m, Vec2 pos, Vec2 goal, const TrisCon
   fill_bytes(mask, 1, std::size_t(kept));
   fill_bytes(mask + kept, 0, std::size_t(N - kept));
   nav_features(frame, goal, L, c.s, nav);
+}
+
+void hex_kept_triangle_ids(const HexScratch& h, const HexConfig& c, int32_t* triangle, Axial* cell) {
+  const int32_t M = c.M, K = c.K_cell;
+  std::fill(triangle, triangle + std::size_t(M) * K, -1);
+  std::fill(cell, cell + M, Axial{});
+  for (int32_t row = 0; row < h.rows && row < M; ++row) {
+    const int32_t b = h.row_box[row];
+    cell[row] = h.cell_of_box[b];
+    const HexCellEntry* items = h.box_items.data() + h.box_start[b];
+    for (int32_t j = 0; j < h.row_kept[row] && j < K; ++j) triangle[std::size_t(row) * K + j] = items[j].id;
+  }
+}
+
+void tris_kept_triangle_ids(const TrisScratch& scratch, const TrisConfig& c, int32_t num_triangles,
+                            int32_t* triangle) {
+  const int32_t kept = num_triangles < c.n_max ? num_triangles : c.n_max;
+  for (int32_t j = 0; j < c.n_max; ++j) triangle[j] = j < kept ? scratch.order[std::size_t(j)].id : -1;
 }
 
 }  // namespace hexnav

@@ -65,6 +65,7 @@ struct HexScratch {
 
   // the kept cells: box index, first feature row, kept triangles
   std::vector<int32_t> row_box, row_first, row_kept;  // [<= M]
+  int32_t rows = 0;  // occupied cells the last build kept
   FeatureBatch features;
 };
 
@@ -78,6 +79,12 @@ void build_hex_observation(const MapView& m, Vec2 pos, Vec2 goal, const HexConfi
                            float* centers,     // [M][2] ego-frame cell centres / s
                            uint8_t* cell_mask, // [M] 1 where the cell row is occupied
                            float* nav);        // [7] nav_features(..., s)
+
+// What the last build_hex_observation with `scratch` kept: the map triangle
+// index of every row ([M][K_cell] for c.M, c.K_cell; -1 where tri_mask is 0)
+// and the hex cell of every occupied row ([M]; {0, 0} past them). Read from
+// the builder's own selection (saliency pictures, `hexnav explain`).
+void hex_kept_triangle_ids(const HexScratch& scratch, const HexConfig& c, int32_t* triangle, Axial* cell);
 
 // ----------------------------------------------------------------- TRIS
 
@@ -100,6 +107,12 @@ void build_tris_observation(const MapView& m, Vec2 pos, Vec2 goal, const TrisCon
                             float* T,       // [n_max][12] triangle features, agent relative, / s
                             uint8_t* mask,  // [n_max] 1 where T holds a triangle
                             float* nav);    // [7] nav_features(..., s)
+
+// What the last build_tris_observation with `scratch` on a map of
+// `num_triangles` kept: the map triangle of every row ([c.n_max], nearest
+// first; -1 where mask is 0).
+void tris_kept_triangle_ids(const TrisScratch& scratch, const TrisConfig& c, int32_t num_triangles,
+                            int32_t* triangle);
 
 // --------------------------------------------------------------- RASTER
 

@@ -7,6 +7,7 @@
 
 #include "cli_common.h"
 #include "core/error.h"
+#include "eval_command.h"
 #include "inspect_commands.h"
 #include "maps_command.h"
 #include "oracle_command.h"
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   hexnav::cli::add_maps_command(app, &action);
   hexnav::cli::add_inspect_commands(app, &action);
   hexnav::cli::add_oracle_command(app, &action);
+  hexnav::cli::add_eval_commands(app, &action);
 #if defined(HEXNAV_WITH_TRAIN)
   hexnav::cli::add_train_command(app, &action);
 #endif

@@ -1,0 +1,235 @@
+#include "learn/learned_policy.h"
+
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/error.h"
+#include "learn/checkpoint_files.h"
+#include "learn/sac.h"
+#include "learn/trainer.h"
+#include "maps/prepared.h"
+#include "env/map_view.h"
+#include "obs/cpu_obs.h"
+#include "obs/features.h"
+#include "tensors/torch_tensors.h"
+
+namespace hexnav::learn {
+namespace fs = std::filesystem;
+namespace {
+
+TrainConfig read_train_config(const std::string& run_dir) {
+  std::error_code ec;
+  if (!fs::is_directory(run_dir, ec)) throw Error("run folder " + run_dir + ": no such folder");
+  std::ifstream in((fs::path(run_dir) / "config.json").string());
+  if (!in) throw Error("run folder " + run_dir + ": no config.json (not a training run's folder)");
+  std::stringstream text;
+  text << in.rdbuf();
+  try {
+    return train_config_from_json(text.str());
+  } catch (const Error& e) {
+    throw Error("run folder " + run_dir + ": " + e.what());
+  }
+}
+
+bool is_hex(EncoderKind kind) { return observation_kind_of(kind) == "hex"; }
+
+std::string first_line(const std::string& s) { return s.substr(0, s.find('\n')); }
+
+// The run's agent, its parameters read from the checkpoint.
+struct LoadedAgent {
+  TrainConfig train;
+  ModelConfig model;
+  std::unique_ptr<SacAgent> agent;
+};
+
+LoadedAgent load_agent(const LearnedPolicyOptions& o, const std::string& device) {
+  LoadedAgent a;
+  a.train = read_train_config(o.run_dir);
+  a.model = model_config(a.train.size);
+  if (o.M > 0 || o.K_cell > 0) {
+    if (!is_hex(a.train.encoder)) {
+      throw Error("run " + o.run_dir + ": M and K_cell are HEX sizes, but it trained " +
+                  encoder_kind_name(a.train.encoder) + " (the truncation sweep needs hex-pma or hex-attn)");
+    }
+    if (o.M > 0) a.model.M = o.M;
+    if (o.K_cell > 0) a.model.K_cell = o.K_cell;
+  }
+  if (device != "cpu" && device != "cuda") throw Error("device = \"" + device + "\" (expected cpu or cuda)");
+  if (device == "cuda" && !torch::cuda::is_available()) {
+    throw Error("device = cuda, but LibTorch sees no CUDA device (or was built without CUDA)");
+  }
+  const torch::Device dev = device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+  const std::string checkpoint = resolve_checkpoint(o.run_dir, o.checkpoint);
+  const CheckpointBlobs blobs = read_checkpoint(checkpoint);
+  if (!blobs.count("agent")) throw Error("checkpoint " + checkpoint + " has no agent part");
+  SacConfig sac;
+  sac.seed = a.train.seed;
+  a.agent = std::make_unique<SacAgent>(a.train.encoder, a.model, sac, dev);
+  const std::vector<uint8_t>& bytes = blobs.at("agent");
+  try {
+    std::istringstream in(std::string(bytes.begin(), bytes.end()));
+    torch::serialize::InputArchive ar;
+    ar.load_from(in, dev);
+    a.agent->load(ar);
+  } catch (const c10::Error& e) {
+    throw Error("checkpoint " + checkpoint + " does not fit run " + o.run_dir + "'s agent (" +
+                encoder_kind_name(a.train.encoder) + ", size " + model_size_name(a.train.size) +
+                "): is it another run's, of another encoder or size? LibTorch: " + first_line(e.what_without_backtrace()));
+  }
+  a.agent->actor()->eval();
+  return a;
+}
+
+// The control runs' zeroed geometry (trainer.cpp's Run::control).
+ObsBatch control(ObsBatch obs, bool zero) {
+  if (!zero) return obs;
+  if (obs.E.defined()) obs.E = torch::zeros_like(obs.E);
+  if (obs.T.defined()) obs.T = torch::zeros_like(obs.T);
+  if (obs.global.defined()) obs.global = torch::zeros_like(obs.global);
+  if (obs.local.defined()) obs.local = torch::zeros_like(obs.local);
+  return obs;
+}
+
+class LearnedPolicy final : public eval::Policy {
+ public:
+  explicit LearnedPolicy(LoadedAgent a) : m(std::move(a)) {
+    TrainConfig t = m.train;
+    m_obs = env_config_of(t);
+    m_obs.hex.M = int32_t(m.model.M);
+    m_obs.hex.K_cell = int32_t(m.model.K_cell);
+  }
+
+  void configure(EnvConfig& c) const override {
+    if ((c.backend == Backend::cuda) != (m.agent->device().is_cuda())) {
+      throw Error(std::string("the learned policy runs on ") + (m.agent->device().is_cuda() ? "cuda" : "cpu") +
+                  ", the evaluation environment on " + (c.backend == Backend::cuda ? "cuda" : "cpu"));
+    }
+    c.obs = m_obs.obs;
+    c.hex = m_obs.hex;
+    c.tris = m_obs.tris;
+    c.raster = m_obs.raster;
+  }
+
+  void step(BatchEnv& env, int32_t) override {
+    const ObsBatch obs = control(obs_batch_from(as_tensors(env)), m.train.zero_triangle_features);
+    const torch::Tensor actions = m.agent->act(obs, /*deterministic=*/true).contiguous();
+    step_with(env, actions);
+  }
+
+ private:
+  LoadedAgent m;
+  EnvConfig m_obs;
+};
+
+torch::Tensor from_floats(const std::vector<float>& v, std::vector<int64_t> shape) {
+  return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).clone();
+}
+torch::Tensor from_bytes(const std::vector<uint8_t>& v, std::vector<int64_t> shape) {
+  return torch::from_blob(const_cast<uint8_t*>(v.data()), shape, torch::kUInt8).clone();
+}
+
+}  // namespace
+
+std::string resolve_checkpoint(const std::string& run_dir, const std::string& checkpoint) {
+  std::error_code ec;
+  if (!checkpoint.empty()) {
+    if (!fs::is_directory(checkpoint, ec)) {
+      throw Error("checkpoint " + checkpoint + ": no such folder (expected a run's checkpoints/step-N folder)");
+    }
+    return checkpoint;
+  }
+  const std::vector<std::string> all = list_checkpoints((fs::path(run_dir) / "checkpoints").string());
+  std::string failures;
+  for (auto it = all.rbegin(); it != all.rend(); ++it) {
+    try {
+      read_checkpoint(*it);
+      return *it;
+    } catch (const Error& e) {
+      failures += std::string("\n  ") + e.what();
+    }
+  }
+  if (all.empty()) throw Error("run folder " + run_dir + ": no complete checkpoint under checkpoints/");
+  throw Error("run folder " + run_dir + ": no checkpoint reads back whole:" + failures);
+}
+
+std::unique_ptr<eval::Policy> load_learned_policy(const LearnedPolicyOptions& o) {
+  return std::make_unique<LearnedPolicy>(load_agent(o, o.device));
+}
+
+eval::Saliency policy_saliency(const LearnedPolicyOptions& o, const Map& map, Vec2 agent, Vec2 goal) {
+  LoadedAgent a = load_agent(o, "cpu");
+  const std::string kind = observation_kind_of(a.train.encoder);
+  if (kind != "hex" && kind != "tris") {
+    throw Error("saliency: run " + o.run_dir + " trained " + encoder_kind_name(a.train.encoder) +
+                ", a raster encoder (explain draws triangle saliency: hex-pma, hex-attn, transformer)");
+  }
+  const EnvConfig env = env_config_of(a.train);
+  const PreparedMap prepared = prepare_map(map);
+  const MapView view = view_of(prepared);
+  eval::Saliency s;
+  s.obs = kind;
+  s.hex = env.hex;
+  s.hex.M = int32_t(a.model.M);
+  s.hex.K_cell = int32_t(a.model.K_cell);
+  s.agent = agent;
+  s.goal = goal;
+  ObsBatch obs;
+  std::vector<float> nav(kNavFeatures);
+  torch::Tensor features;
+  if (kind == "hex") {
+    const int64_t M = s.hex.M, K = s.hex.K_cell;
+    std::vector<float> E(size_t(M * K * kTriangleFeatures)), centers(size_t(M * 2));
+    std::vector<uint8_t> tri_mask(static_cast<size_t>(M * K));
+    s.cell_mask.assign(size_t(M), 0);
+    HexScratch scratch;
+    build_hex_observation(view, agent, goal, s.hex, scratch, E.data(), tri_mask.data(), centers.data(),
+                          s.cell_mask.data(), nav.data());
+    s.triangle_id.assign(size_t(M * K), -1);
+    s.cell_of_row.assign(size_t(M), Axial{});
+    hex_kept_triangle_ids(scratch, s.hex, s.triangle_id.data(), s.cell_of_row.data());
+    features = from_floats(E, {1, M, K, kTriangleFeatures});
+    obs.tri_mask = from_bytes(tri_mask, {1, M, K});
+    obs.centers = from_floats(centers, {1, M, 2});
+    obs.cell_mask = from_bytes(s.cell_mask, {1, M});
+  } else {
+    const int64_t N = env.tris.n_max;
+    std::vector<float> T(size_t(N * kTriangleFeatures));
+    std::vector<uint8_t> mask(static_cast<size_t>(N));
+    TrisScratch scratch;
+    build_tris_observation(view, agent, goal, env.tris, scratch, T.data(), mask.data(), nav.data());
+    s.triangle_id.assign(size_t(N), -1);
+    tris_kept_triangle_ids(scratch, env.tris, view.num_triangles, s.triangle_id.data());
+    features = from_floats(T, {1, N, kTriangleFeatures});
+    obs.mask = from_bytes(mask, {1, N});
+  }
+  obs.nav = from_floats(nav, {1, kNavFeatures});
+  features.requires_grad_(true);
+  // a control run sees zeroed geometry; its gradient is still taken at the zeros it saw
+  torch::Tensor seen = a.train.zero_triangle_features ? features * 0 : features;
+  if (kind == "hex") obs.E = seen; else obs.T = seen;
+  check_obs_batch(obs, a.train.encoder, a.model);
+  auto [mean, log_std] = a.agent->actor()->forward(obs);
+  const PolicySample sample = squashed_gaussian_sample(mean, log_std, torch::zeros_like(mean));
+  sample.log_prob.sum().backward();
+  const torch::Tensor per_triangle = features.grad().abs().sum(-1).reshape({-1}).contiguous();
+  s.triangle.assign(per_triangle.data_ptr<float>(), per_triangle.data_ptr<float>() + per_triangle.numel());
+  for (size_t i = 0; i < s.triangle.size(); ++i) {
+    if (s.triangle_id[i] < 0) s.triangle[i] = 0;  // padding rows (their features are zero, not the map's)
+  }
+  if (kind == "hex") {
+    const size_t K = size_t(s.hex.K_cell);
+    s.cell.assign(size_t(s.hex.M), 0.0f);
+    for (size_t m = 0; m < s.cell.size(); ++m) {
+      for (size_t k = 0; k < K; ++k) s.cell[m] += s.triangle[m * K + k];
+    }
+  }
+  const torch::Tensor action = sample.mean_action.detach().reshape({-1});
+  s.action = {action[0].item<float>(), action[1].item<float>()};
+  s.log_prob = sample.log_prob.sum().item<double>();
+  return s;
+}
+
+}  // namespace hexnav::learn
