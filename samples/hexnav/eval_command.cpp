@@ -207,14 +207,16 @@ std::string draw_figures(const EvalOptions& o, const std::string& json_path, con
   if (std::system("python3 -c 'import matplotlib' >/dev/null 2>&1") != 0) {
     return "figures: skipped (python3 with matplotlib is not available: pip install matplotlib, or ./setup.sh)";
   }
-  const std::string log = (fs::path(out) / "figures.log").string();
-  const std::string cmd = "python3 " + quote(script) + " " + quote(json_path) + " " + quote(out) + " >" + quote(log) + " 2>&1";
+  const std::string log = (fs::path(out) / "figures.log").string(), files = log + ".out";
+  const std::string cmd =
+      "python3 " + quote(script) + " " + quote(json_path) + " " + quote(out) + " >" + quote(files) + " 2>" + quote(log);
   if (std::system(cmd.c_str()) != 0) return "figures: skipped (the figure script failed; see " + log + ")";
-  std::ifstream in(log);
+  std::ifstream in(files);
   std::stringstream text;
   text << in.rdbuf();
   std::error_code ec;
-  fs::remove(log, ec);
+  fs::remove(files, ec);
+  if (fs::file_size(log, ec) == 0) fs::remove(log, ec);
   return "figures: " + text.str();
 }
 
