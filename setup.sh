@@ -10,7 +10,7 @@ debian_packages=(
   clang libclang-rt-14-dev
   libopenblas0-pthread libgloo-dev
 )
-python_packages=(nanobind scikit-build-core numpy pytest gymnasium)
+python_packages=(nanobind scikit-build-core numpy pytest gymnasium matplotlib)
 
 missing=()
 for p in "${debian_packages[@]}"; do
@@ -24,7 +24,7 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -q "${missing[@]}"
 fi
 
-if ! python3 -c 'import nanobind, numpy, pytest, gymnasium, scikit_build_core' 2>/dev/null; then
+if ! python3 -c 'import nanobind, numpy, pytest, gymnasium, scikit_build_core, matplotlib' 2>/dev/null; then
   echo "setup: installing Python packages: ${python_packages[*]}"
   python3 -m pip install -q "${python_packages[@]}"
 fi
