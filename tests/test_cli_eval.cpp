@@ -46,7 +46,7 @@ TEST_CASE("hexnav eval names a bad split, difficulty grid, run folder or figure 
   CHECK(r.err.find("unknown split \"test\"") != std::string::npos);
   r = hexnav_cli(dir, {"eval", "--difficulties", "0:2:0.5", "--out", out});
   CHECK(r.code == 1);
-  CHECK(r.err.find("2 is outside [0, 1]") != std::string::npos);
+  CHECK(r.err.find("1.5 is outside [0, 1]") != std::string::npos);
   r = hexnav_cli(dir, {"eval", "--run", dir.file("no-run"), "--out", out});
   CHECK(r.code == 1);
   CHECK(r.err.find("no-run: no such folder") != std::string::npos);
