@@ -2,7 +2,8 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, widths, profile, source
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, learnbench, widths, profile, source
+#   learnbench: hexnav_bench_learn (the learner's compute profile, issue 18) as learn_bench.json
 #   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA, then a resume to TRAIN_RESUME_STEPS; the run folder packed as run.tar.gz
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
@@ -21,7 +22,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests learn_tests train train_resume sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
+  for k in configure build gpu_tests torch_tests learn_tests train train_resume learnbench sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -65,7 +66,7 @@ if has build; then
   tail -n 5 "$OUT/configure.log"
   # only what this run uses (the CPU test suite is CI's job)
   targets=()
-  for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests hexnav_learn_tests hexnav _hexnav}; do
+  for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests hexnav_learn_tests hexnav_bench_learn hexnav _hexnav}; do
     ninja -C $build -t query $t >/dev/null 2>&1 && targets+=($t)
   done
   if cmake --build $build -j "$jobs" --target "${targets[@]}" -- -k 0 >"$OUT/build.log" 2>&1; then
@@ -144,6 +145,12 @@ if has train; then
   fi
   cat "$run/metrics.csv" 2>/dev/null | cut -d, -f1-10 | column -s, -t | tail -n 15
   (cd "$OUT" && tar czf run.tar.gz --exclude=checkpoints "$(basename "$run")" && rm -rf "$(basename "$run")") || true
+fi
+
+if has learnbench; then
+  timeout ${LEARNBENCH_TIMEOUT:-240} "$build/perf/hexnav_bench_learn" --device cuda --seconds ${LEARNBENCH_SECONDS:-0.5} \
+    --encoders ${LEARNBENCH_ENCODERS:-hex-pma,hex-attn,transformer,impala,impoola} --json "$OUT/learn_bench.json" \
+    2>&1 | tee "$OUT/learnbench.log" && result[learnbench]=ok || result[learnbench]=FAILED
 fi
 
 if has widths; then

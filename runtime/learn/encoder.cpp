@@ -44,6 +44,12 @@ ObsBatch ObsBatch::index_select(const torch::Tensor& index) const {
   return map_fields(*this, [&](const torch::Tensor& t) { return t.index_select(0, index); });
 }
 
+ObsBatch zero_geometry(ObsBatch obs) {
+  for (torch::Tensor* t : {&obs.E, &obs.T, &obs.global, &obs.local})
+    if (t->defined()) *t = torch::zeros_like(*t);
+  return obs;
+}
+
 ObsBatch obs_batch_from(const std::map<std::string, torch::Tensor>& tensors) {
   ObsBatch obs;
   auto get = [&](const char* name) {

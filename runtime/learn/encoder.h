@@ -44,6 +44,10 @@ struct ObsBatch {
 // ...) in an ObsBatch, aliasing them; other names are ignored.
 ObsBatch obs_batch_from(const std::map<std::string, torch::Tensor>& tensors);
 
+// `obs` with its geometry zeroed (triangle features and rasters; the masks
+// and the navigation vector kept): what a control run's networks see.
+ObsBatch zero_geometry(ObsBatch obs);
+
 // Checks that `obs` holds the fields of `kind`'s observation with the shapes
 // of `config`; throws c10::Error naming the field and its actual shape.
 void check_obs_batch(const ObsBatch& obs, EncoderKind kind, const ModelConfig& config);

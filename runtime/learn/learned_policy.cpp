@@ -83,15 +83,8 @@ LoadedAgent load_agent(const LearnedPolicyOptions& o, const std::string& device)
   return a;
 }
 
-// The control runs' zeroed geometry (trainer.cpp's Run::control).
-ObsBatch control(ObsBatch obs, bool zero) {
-  if (!zero) return obs;
-  if (obs.E.defined()) obs.E = torch::zeros_like(obs.E);
-  if (obs.T.defined()) obs.T = torch::zeros_like(obs.T);
-  if (obs.global.defined()) obs.global = torch::zeros_like(obs.global);
-  if (obs.local.defined()) obs.local = torch::zeros_like(obs.local);
-  return obs;
-}
+// The control runs' zeroed geometry, as the trainer feeds it.
+ObsBatch control(ObsBatch obs, bool zero) { return zero ? zero_geometry(std::move(obs)) : obs; }
 
 class LearnedPolicy final : public eval::Policy {
  public:

@@ -203,6 +203,18 @@ void load_archive(torch::serialize::InputArchive& ar, const std::vector<uint8_t>
   ar.load_from(in, device);
 }
 
+SacConfig sac_config_of(const TrainConfig& config) {
+  SacConfig sac;
+  sac.actor_lr = config.actor_lr;
+  sac.critic_lr = config.critic_lr;
+  sac.alpha_lr = config.alpha_lr;
+  sac.initial_alpha = config.initial_alpha;
+  sac.target_entropy = config.target_entropy;
+  sac.tau = config.tau;
+  sac.seed = config.seed;
+  return sac;
+}
+
 // ------------------------------------------------------------- the run
 
 class Run {
@@ -214,15 +226,7 @@ class Run {
     if (config.num_threads > 0) at::set_num_threads(config.num_threads);
     torch::manual_seed(config.seed);
     m_env = make_batch_env(env_config_of(config));
-    SacConfig sac;
-    sac.actor_lr = config.actor_lr;
-    sac.critic_lr = config.critic_lr;
-    sac.alpha_lr = config.alpha_lr;
-    sac.initial_alpha = config.initial_alpha;
-    sac.target_entropy = config.target_entropy;
-    sac.tau = config.tau;
-    sac.seed = config.seed;
-    m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac, m_device);
+    m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac_config_of(config), m_device);
     m_replay = std::make_unique<Replay>(config.replay, config.envs, m_device);
     m_action_generator = at::make_generator<at::CPUGeneratorImpl>(config.seed ^ 0x9e3779b97f4a7c15ull);
     m_tensors = as_tensors(*m_env);
@@ -343,12 +347,7 @@ class Run {
   std::string metrics_path() const { return (fs::path(m_config.out) / "metrics.csv").string(); }
 
   ObsBatch control(ObsBatch obs) const {
-    if (!m_config.zero_triangle_features) return obs;
-    if (obs.E.defined()) obs.E = torch::zeros_like(obs.E);
-    if (obs.T.defined()) obs.T = torch::zeros_like(obs.T);
-    if (obs.global.defined()) obs.global = torch::zeros_like(obs.global);
-    if (obs.local.defined()) obs.local = torch::zeros_like(obs.local);
-    return obs;
+    return m_config.zero_triangle_features ? zero_geometry(std::move(obs)) : obs;
   }
 
   double discount() const {
