@@ -63,6 +63,53 @@ if(HEXNAV_TORCH)
   target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime
                         PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
+
+  # Data-parallel training (learn/distributed.cpp, the only file that sees
+  # c10d): LibTorch built with USE_DISTRIBUTED and USE_C10D_GLOO, and Gloo's
+  # headers, which neither Debian's libtorch-dev nor the PyTorch wheel ships
+  # (Debian: libgloo-dev; on the GPU machine, ../shared/tools/device-deps.sh
+  # .devdeps libgloo-dev). NCCL: a CUDA LibTorch with USE_C10D_NCCL and nccl.h
+  # (the nvidia-nccl-cu13 wheel beside torch, or NCCL_INCLUDE_DIR). Without
+  # them hexnav builds, and a data-parallel launch explains what is missing.
+  option(HEXNAV_DISTRIBUTED "Data-parallel training through c10d (Gloo; NCCL where found)" ON)
+  set(_hexnav_c10d_status "off (HEXNAV_DISTRIBUTED=OFF)")
+  if(HEXNAV_DISTRIBUTED)
+    get_target_property(_hexnav_torch_defs torch_cpu INTERFACE_COMPILE_DEFINITIONS)
+    find_path(HEXNAV_GLOO_INCLUDE_DIR gloo/config.h HINTS ${TORCH_INCLUDE_DIRS})
+    if(NOT "USE_C10D_GLOO" IN_LIST _hexnav_torch_defs)
+      set(_hexnav_c10d_status "off: this LibTorch has no c10d with Gloo (USE_C10D_GLOO)")
+    elseif(NOT HEXNAV_GLOO_INCLUDE_DIR)
+      set(_hexnav_c10d_status "off: Gloo's headers (gloo/config.h) not found: apt-get install libgloo-dev, or set HEXNAV_GLOO_INCLUDE_DIR")
+    else()
+      set_property(SOURCE learn/distributed.cpp APPEND PROPERTY COMPILE_DEFINITIONS HEXNAV_WITH_C10D)
+      set_property(SOURCE learn/distributed.cpp APPEND PROPERTY INCLUDE_DIRECTORIES ${HEXNAV_GLOO_INCLUDE_DIR})
+      set(_hexnav_c10d_status "Gloo")
+      set(_hexnav_nccl_status "no CUDA LibTorch")
+      if(TARGET torch_cuda)
+        get_target_property(_hexnav_torch_cuda_defs torch_cuda INTERFACE_COMPILE_DEFINITIONS)
+        execute_process(COMMAND python3 -c "import nvidia.nccl, os; print(os.path.join(list(nvidia.nccl.__path__)[0], 'include'))"
+                        OUTPUT_VARIABLE _hexnav_nccl_wheel OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+        find_path(HEXNAV_NCCL_INCLUDE_DIR nccl.h HINTS $ENV{NCCL_INCLUDE_DIR} ${_hexnav_nccl_wheel} ${CUDAToolkit_INCLUDE_DIRS})
+        if(NOT "USE_C10D_NCCL" IN_LIST _hexnav_torch_cuda_defs)
+          set(_hexnav_nccl_status "this LibTorch has no USE_C10D_NCCL")
+        elseif(NOT HEXNAV_NCCL_INCLUDE_DIR)
+          set(_hexnav_nccl_status "nccl.h not found (pip install nvidia-nccl-cu13, or set NCCL_INCLUDE_DIR)")
+        else()
+          set_property(SOURCE learn/distributed.cpp APPEND PROPERTY COMPILE_DEFINITIONS HEXNAV_WITH_NCCL)
+          set_property(SOURCE learn/distributed.cpp APPEND PROPERTY INCLUDE_DIRECTORIES ${HEXNAV_NCCL_INCLUDE_DIR})
+          set(_hexnav_nccl_status "")
+          set(_hexnav_c10d_status "Gloo and NCCL (${HEXNAV_NCCL_INCLUDE_DIR})")
+        endif()
+      endif()
+      if(_hexnav_nccl_status)
+        string(APPEND _hexnav_c10d_status "; no NCCL: ${_hexnav_nccl_status}; CUDA runs reduce through Gloo")
+      endif()
+    endif()
+  endif()
+  message(STATUS "hexnav: data-parallel training (c10d): ${_hexnav_c10d_status}")
+  if(TARGET torch_cuda)  # a CUDA LibTorch: each rank binds its GPU (c10::cuda::set_device)
+    target_compile_definitions(hexnav_learn PRIVATE HEXNAV_TORCH_CUDA)
+  endif()
 endif()
 
 # eval: the oracle planner (exact shortest paths through the free space).

@@ -24,6 +24,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.fixed_difficulty = c.reset.fixed_difficulty;
   sp.no_sight_probability = c.reset.no_sight_probability;
   sp.seed = seed;
+  sp.rank = c.rank;
   return sp;
 }
 

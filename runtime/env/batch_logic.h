@@ -79,8 +79,11 @@ HEXNAV_HD ResetChoice choose_reset(const RngStream& rng, uint32_t episode, int32
   return {t, slot};
 }
 
-// The reset's philox stream: keyed by seed and environment.
-HEXNAV_HD RngStream reset_stream(const StepParams& sp, int32_t e) { return RngStream{sp.seed, uint32_t(e)}; }
+// The reset's philox stream: keyed by seed, rank and environment (stream
+// e + rank * 2^24; a data-parallel rank holds at most 2^24 environments).
+HEXNAV_HD RngStream reset_stream(const StepParams& sp, int32_t e) {
+  return RngStream{sp.seed, uint32_t(e) + (uint32_t(sp.rank) << 24)};
+}
 
 // Writes the new episode's state.
 HEXNAV_HD void start_episode(const EnvArrays& s, int32_t e, uint32_t episode, const ResetChoice& c, StartGoal sg,

@@ -118,6 +118,10 @@ void validate_generator_settings(const EnvConfig& c) {
   require_at_least(c.refresh_steps, 1, "refresh_steps");
   require_at_least(c.map_store_bytes, 0, "map_store_bytes");
   if (c.rank < 0 || c.rank > 255) reject("rank = " + show(c.rank) + " must be in [0, 255]");
+  if (c.rank > 0 && c.num_envs > (int32_t(1) << 24)) {
+    reject("num_envs = " + show(c.num_envs) + " must be <= 2^24 on rank " + show(c.rank) +
+           " (environment e of rank r has the reset stream e + r * 2^24)");
+  }
   if (c.regime == Regime::unbounded) stream_map_seed(c, c.seed, 0);
   if (c.regime == Regime::bounded &&
       int64_t(c.bounded_seeds) * int64_t(c.generators.size()) > int64_t(1) << 30) {

@@ -87,7 +87,8 @@ struct EnvConfig {
   int32_t bounded_seeds = 1000;       // bounded: seeds [seed_base, seed_base + n) of each generator
   uint64_t seed_base = 0;             // bounded: first map seed (the same for every training seed and rank)
   MapStream map_stream = MapStream::training;  // unbounded: the stream's map seeds (stream_map_seed)
-  int32_t rank = 0;                   // data-parallel rank in [0, 256): its own map stream
+  int32_t rank = 0;                   // data-parallel rank in [0, 256): its own map stream and reset streams
+                                      // (environment e: stream e + rank * 2^24, so num_envs <= 2^24 where rank > 0)
   int32_t pool_size = 4096;           // unbounded: maps resident at once
   int32_t refresh_steps = 64;         // unbounded: used maps replaced every this many steps
   int32_t generator_threads = 0;      // host threads generating maps, 0 = all cores; at most kThreadsPerCore x the cores

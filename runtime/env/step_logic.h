@@ -40,6 +40,7 @@ struct StepParams {
   float fixed_difficulty = -1.0f; // < 0: the curriculum draws t
   float no_sight_probability = 0.5f;  // times t: the chance a reset asks for no line of sight
   uint64_t seed = 0;
+  int32_t rank = 0;               // data-parallel rank: environment e's reset stream is e + rank * 2^24
 };
 
 // ------------------------------------------------------------- curriculum
