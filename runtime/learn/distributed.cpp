@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -184,6 +185,7 @@ class Watchdog {
       std::lock_guard<std::mutex> lock(m_mutex);
       m_quit = true;
     }
+    m_wake.notify_all();
     if (m_thread.joinable()) m_thread.join();
   }
 
@@ -230,9 +232,9 @@ class Watchdog {
     for (;;) {
       {
         std::unique_lock<std::mutex> lock(m_mutex);
+        m_wake.wait_for(lock, std::chrono::duration<double>(m_tick), [this] { return m_quit; });
         if (m_quit) return;
       }
-      std::this_thread::sleep_for(std::chrono::duration<double>(m_tick));
       int64_t seq;
       bool inside;
       std::string what;
@@ -334,6 +336,7 @@ class Watchdog {
   double m_tick;
   std::thread m_thread;
   std::mutex m_mutex;
+  std::condition_variable m_wake;
   bool m_quit = false;
   int64_t m_seq = 0;
   std::string m_what;

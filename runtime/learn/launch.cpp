@@ -143,13 +143,19 @@ int launch_local_processes(int32_t nproc, const std::vector<std::string>& argv, 
   std::vector<std::vector<std::string>> envs(size_t(nproc), inherited);
   for (int32_t r = 0; r < nproc; ++r) {
     const std::string rs = std::to_string(r), ws = std::to_string(nproc);
-    for (const std::string& kv :
-         {"RANK=" + rs, "LOCAL_RANK=" + rs, "GROUP_RANK=0", "ROLE_RANK=" + rs, "WORLD_SIZE=" + ws,
-          "LOCAL_WORLD_SIZE=" + ws, "ROLE_WORLD_SIZE=" + ws, "GROUP_WORLD_SIZE=1", std::string("MASTER_ADDR=127.0.0.1"),
-          "MASTER_PORT=" + port, std::string("TORCHELASTIC_USE_AGENT_STORE=True"),
-          std::string("TORCHELASTIC_RESTART_COUNT=0")}) {
-      envs[size_t(r)].push_back(kv);
-    }
+    const std::vector<std::string> own = {"RANK=" + rs,
+                                          "LOCAL_RANK=" + rs,
+                                          "GROUP_RANK=0",
+                                          "ROLE_RANK=" + rs,
+                                          "WORLD_SIZE=" + ws,
+                                          "LOCAL_WORLD_SIZE=" + ws,
+                                          "ROLE_WORLD_SIZE=" + ws,
+                                          "GROUP_WORLD_SIZE=1",
+                                          "MASTER_ADDR=127.0.0.1",
+                                          "MASTER_PORT=" + port,
+                                          "TORCHELASTIC_USE_AGENT_STORE=True",
+                                          "TORCHELASTIC_RESTART_COUNT=0"};
+    envs[size_t(r)].insert(envs[size_t(r)].end(), own.begin(), own.end());
   }
   auto pointers = [](std::vector<std::string>& v) {
     std::vector<char*> p;

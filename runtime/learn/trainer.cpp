@@ -1,7 +1,11 @@
 #include "learn/trainer.h"
 
 #include <ATen/CPUGeneratorImpl.h>
+#include <torch/cuda.h>
 #include <torch/torch.h>
+#if defined(HEXNAV_TORCH_CUDA)
+#include <c10/cuda/CUDAFunctions.h>
+#endif
 
 #include <chrono>
 #include <cmath>
@@ -18,6 +22,7 @@
 #include "core/rng.h"
 #include "env/batch_env.h"
 #include "learn/checkpoint_files.h"
+#include "learn/distributed.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
 #include "maps/generators.h"
@@ -122,11 +127,11 @@ class Replay {
   std::vector<std::vector<int32_t>> m_ids;  // per step slot: the pinned map ids
 };
 
-// Philox indices of update `update` over `size` rows.
-torch::Tensor sample_indices(uint64_t seed, int64_t update, int64_t batch, int64_t size) {
+// Philox indices of update `update` over `size` rows of rank `rank`'s shard.
+torch::Tensor sample_indices(uint64_t seed, int32_t rank, int64_t update, int64_t batch, int64_t size) {
   torch::Tensor idx = torch::empty({batch}, torch::kInt64);
   int64_t* p = idx.data_ptr<int64_t>();
-  const RngStream rng{seed, 0};  // rank 0: one process (data-parallel ranks get their own key)
+  const RngStream rng{seed, uint32_t(rank)};
   for (int64_t i = 0; i < batch; i += 4) {
     const RngWords w = rng.draw(RngPurpose(kReplayPurpose), uint32_t(update), uint32_t(i / 4));
     for (int64_t k = 0; k < 4 && i + k < batch; ++k) p[i + k] = int64_t(uniform_below(w.w[k], uint32_t(size)));
@@ -205,15 +210,35 @@ void load_archive(torch::serialize::InputArchive& ar, const std::vector<uint8_t>
 
 // ------------------------------------------------------------- the run
 
+// The folder of rank r's own files: the run folder itself for rank 0 (the
+// layout of a one-process run), ranks/rank-<r>/ beside it for the others.
+fs::path rank_folder(const std::string& out, int32_t rank) {
+  return rank == 0 ? fs::path(out) : fs::path(out) / "ranks" / ("rank-" + std::to_string(rank));
+}
+
+// Rank r's seeds of what is its own (rank 0: the one-process seeds).
+uint64_t rank_seed(uint64_t seed, int32_t rank, uint64_t salt) { return seed ^ (uint64_t(rank) * salt); }
+
 class Run {
  public:
-  explicit Run(const TrainConfig& config)
+  // pg: the process group of a data-parallel run (nullptr: one process);
+  // device: this rank's training device (its GPU, bound already).
+  Run(const TrainConfig& config, ProcessGroup* pg, const DistributedOptions& options, torch::Device device)
       : m_config(config),
-        m_device(config.device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU)),
+        m_pg(pg),
+        m_rank(pg ? pg->rank() : 0),
+        m_world(pg ? pg->world_size() : 1),
+        m_local_envs(config.envs / m_world),
+        m_local_batch(config.batch / m_world),
+        m_time_updates(pg && options.time_collectives),
+        m_device(device),
         m_model(model_config(config.size)) {
     if (config.num_threads > 0) at::set_num_threads(config.num_threads);
-    torch::manual_seed(config.seed);
-    m_env = make_batch_env(env_config_of(config));
+    torch::manual_seed(config.seed);  // the same initial parameters on every rank (rank 0's are broadcast too)
+    EnvConfig env = env_config_of(config);
+    env.num_envs = int32_t(m_local_envs);
+    env.rank = m_rank;
+    m_env = make_batch_env(env);
     SacConfig sac;
     sac.actor_lr = config.actor_lr;
     sac.critic_lr = config.critic_lr;
@@ -221,47 +246,68 @@ class Run {
     sac.initial_alpha = config.initial_alpha;
     sac.target_entropy = config.target_entropy;
     sac.tau = config.tau;
-    sac.seed = config.seed;
+    sac.seed = rank_seed(config.seed, m_rank, 0x94d049bb133111ebull);
     m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac, m_device);
-    m_replay = std::make_unique<Replay>(config.replay, config.envs, m_device);
-    m_action_generator = at::make_generator<at::CPUGeneratorImpl>(config.seed ^ 0x9e3779b97f4a7c15ull);
+    m_replay = std::make_unique<Replay>(config.replay / m_world, int32_t(m_local_envs), m_device);
+    m_action_generator =
+        at::make_generator<at::CPUGeneratorImpl>(rank_seed(config.seed ^ 0x9e3779b97f4a7c15ull, m_rank, 0xbf58476d1ce4e5b9ull));
     m_tensors = as_tensors(*m_env);
-    const int64_t B = config.envs;
+    const int64_t B = m_local_envs;
     m_episode_length = torch::zeros({B}, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
     m_first_bad_update = torch::full({}, -1, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
     m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
     // rebuilt batches: two sets of observation tensors of `batch` rows
-    for (const BufferView& v : observation_layout(m_env->config(), config.batch)) {
+    for (const BufferView& v : observation_layout(m_env->config(), m_local_batch)) {
       auto options = torch::TensorOptions().device(m_device).dtype(v.dtype == DType::uint8 ? torch::kUInt8
                                                                                           : torch::kFloat32);
       m_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
       m_next_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
     }
-    m_env->reserve_states(config.batch);
+    m_env->reserve_states(m_local_batch);
+    if (m_pg) {
+      // Rank 0's initial parameters everywhere (each optimiser's flat
+      // buffer holds its parameters), then the target critic as their copy;
+      // each optimiser's gradients are summed over the ranks and divided by
+      // the world size between its backward and its step.
+      for (DeviceAdam* opt : {&m_agent->actor_optimizer(), &m_agent->critic_optimizer(), &m_agent->alpha_optimizer()}) {
+        m_pg->broadcast(opt->flat_parameters(), 0);
+      }
+      torch::NoGradGuard no_grad;
+      auto target = m_agent->target_critic()->parameters(), online = m_agent->critic()->parameters();
+      for (size_t i = 0; i < target.size(); ++i) target[i].copy_(online[i]);
+      ProcessGroup* group = m_pg;
+      const double world = double(m_world);
+      m_agent->set_gradient_reducer([group, world](torch::Tensor& flat_gradients) {
+        group->all_reduce_sum(flat_gradients);
+        if (world > 1) flat_gradients.div_(world);
+      });
+    }
   }
 
   const TrainConfig& config() const { return m_config; }
 
   void start_folder() {
     check_writable_folder(m_config.out);
-    fs::create_directories(fs::path(m_config.out) / "checkpoints");
-    write_file_atomically((fs::path(m_config.out) / "config.json").string(), json_of(m_config) + "\n");
+    fs::create_directories(checkpoints_folder());
+    write_file_atomically((own_folder() / "config.json").string(), json_of(m_config) + "\n");
+    if (m_rank != 0) return;  // metrics, curves and the model report are rank 0's
     write_file_atomically(metrics_path(), std::string(kMetricColumns) + "\n");
     write_file_atomically((fs::path(m_config.out) / "model.txt").string(),
                           format_parameter_report(parameter_report(m_config.encoder, m_model)));
   }
 
   // Continues from a checkpoint folder.
-  void restore(const std::string& checkpoint) {
-    const CheckpointBlobs blobs = read_checkpoint(checkpoint);
-    for (const char* name : {"env", "agent", "replay", "trainer"}) {
+  // Continues from this rank's checkpoint folder `checkpoint` (its parts
+  // `blobs`, read already) and the agent's part (rank 0's, shared).
+  void restore(const std::string& checkpoint, const CheckpointBlobs& blobs, const std::vector<uint8_t>& agent) {
+    for (const char* name : {"env", "replay", "trainer"}) {
       if (!blobs.count(name)) throw Error("checkpoint " + checkpoint + " has no " + name + " part");
     }
     m_env->restore_state(parse_env_state(blobs.at("env")));
     m_tensors = as_tensors(*m_env);
     {
       torch::serialize::InputArchive ar;
-      load_archive(ar, blobs.at("agent"), m_device);
+      load_archive(ar, agent, m_device);
       m_agent->load(ar);
     }
     {
@@ -299,6 +345,13 @@ class Run {
     const torch::Tensor ids = scalar("map_ids_used");
     m_map_ids_used.clear();
     for (int64_t i = 0; i < ids.numel(); ++i) m_map_ids_used.insert(ids.data_ptr<int32_t>()[i]);
+    if (m_rank != 0) {
+      // the agent's sampling generator is this rank's own (rank 0's is in the agent part)
+      const torch::Tensor state = scalar("agent_generator");
+      std::lock_guard<std::mutex> lock(m_agent->generator().mutex());
+      m_agent->generator().set_state(state);
+      return;  // metrics.csv is rank 0's
+    }
     // metrics rows past the checkpoint are logged again
     std::ifstream in(metrics_path());
     std::string line, kept;
@@ -326,21 +379,26 @@ class Run {
       if (log_due || ckpt_due || last) check_finite();
       if (log_due || last) log_row();
       if (ckpt_due || last) write_checkpoint_now();
-      if (m_config.progress) progress(total_steps);
+      if (m_config.progress && m_rank == 0) progress(total_steps);
     }
-    if (m_config.progress) std::cerr << "\n";
+    if (m_config.progress && m_rank == 0) std::cerr << "\n";
     TrainResult r;
     r.env_steps = m_env_steps;
     r.updates = m_updates;
     r.wall_seconds = m_wall_before + (now_seconds() - t0);
-    r.curriculum_mean = m_env->curriculum().mean;
+    r.curriculum_mean = m_pg ? m_last_curriculum_mean : m_env->curriculum().mean;
     r.success_rate = m_last_success_rate;
     r.last_checkpoint = m_last_checkpoint;
+    r.world_size = m_world;
+    if (m_pg) r.backend = m_pg->backend();
+    if (m_time_updates && m_rank == 0) write_collective_timing();
     return r;
   }
 
  private:
   std::string metrics_path() const { return (fs::path(m_config.out) / "metrics.csv").string(); }
+  fs::path own_folder() const { return rank_folder(m_config.out, m_rank); }
+  fs::path checkpoints_folder() const { return own_folder() / "checkpoints"; }
 
   ObsBatch control(ObsBatch obs) const {
     if (!m_config.zero_triangle_features) return obs;
@@ -357,7 +415,7 @@ class Run {
   }
 
   void vector_step() {
-    const int64_t B = m_config.envs;
+    const int64_t B = m_local_envs;
     torch::Tensor actions;
     if (m_env_steps < m_config.warmup) {
       actions = (torch::rand({B, 2}, m_action_generator, torch::kFloat32) * 2 - 1).to(m_device);
@@ -391,7 +449,8 @@ class Run {
   }
 
   void updates_after_step() {
-    if (m_replay->size() < std::max(m_config.warmup, m_config.batch) || m_env_steps < m_config.warmup) return;
+    // replay size, warm-up, batch and the update count are global (every rank's shard is as full)
+    if (m_replay->size() * m_world < std::max(m_config.warmup, m_config.batch) || m_env_steps < m_config.warmup) return;
     m_carried += m_config.updates_per_transition * double(m_config.envs);
     const int64_t n = int64_t(std::floor(m_carried));
     m_carried -= double(n);
@@ -399,7 +458,51 @@ class Run {
   }
 
   void update_once() {
-    const torch::Tensor idx = sample_indices(m_config.seed, m_updates, m_config.batch, m_replay->size()).to(m_device);
+    if (m_time_updates) {
+      synchronize_device();
+      const auto t0 = std::chrono::steady_clock::now();
+      const CollectiveStats before = m_pg->stats();
+      update_batch();
+      synchronize_device();
+      m_update_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      m_update_all_reduce_seconds += m_pg->stats().all_reduce_seconds - before.all_reduce_seconds;
+      m_update_all_reduce_bytes += m_pg->stats().all_reduce_bytes - before.all_reduce_bytes;
+      m_update_all_reduces += m_pg->stats().all_reduces - before.all_reduces;
+      ++m_timed_updates;
+      return;
+    }
+    update_batch();
+  }
+
+  void synchronize_device() {
+    if (m_device.is_cuda()) torch::cuda::synchronize();
+  }
+
+  // The collectives' share of the update (DistributedOptions::time_collectives): collectives.json.
+  void write_collective_timing() {
+    nlohmann::json j;
+    const double n = double(std::max<int64_t>(1, m_timed_updates));
+    j["world_size"] = m_world;
+    j["backend"] = m_pg->backend();
+    j["device"] = m_config.device;
+    j["encoder"] = encoder_kind_name(m_config.encoder);
+    j["size"] = model_size_name(m_config.size);
+    j["batch_per_rank"] = m_local_batch;
+    j["updates_timed"] = m_timed_updates;
+    j["all_reduces_per_update"] = double(m_update_all_reduces) / n;
+    j["all_reduce_bytes_per_update"] = double(m_update_all_reduce_bytes) / n;
+    j["all_reduce_ms_per_update"] = 1e3 * m_update_all_reduce_seconds / n;
+    j["update_ms"] = 1e3 * m_update_seconds / n;
+    j["all_reduce_fraction_of_update"] = m_update_seconds > 0 ? m_update_all_reduce_seconds / m_update_seconds : 0.0;
+    write_file_atomically((fs::path(m_config.out) / "collectives.json").string(), j.dump(2) + "\n");
+    std::fprintf(stderr, "collectives: %.0f all-reduces of %.0f bytes per update, %.3f ms of %.3f ms per update (%s, %d ranks)\n",
+                 double(m_update_all_reduces) / n, double(m_update_all_reduce_bytes) / n,
+                 1e3 * m_update_all_reduce_seconds / n, 1e3 * m_update_seconds / n, m_pg->backend().c_str(), m_world);
+  }
+
+  void update_batch() {
+    const torch::Tensor idx =
+        sample_indices(m_config.seed, m_rank, m_updates, m_local_batch, m_replay->size()).to(m_device);
     const torch::Tensor ids = m_replay->map_id.index_select(0, idx).contiguous();
     const torch::Tensor x = m_replay->x.index_select(0, idx).contiguous();
     const torch::Tensor g = m_replay->g.index_select(0, idx).contiguous();
@@ -437,7 +540,25 @@ class Run {
 
   // Stops the run on a non-finite loss or parameter, keeping the last good checkpoint.
   void check_finite() {
-    const int64_t bad = m_first_bad_update.item<int64_t>();
+    int64_t bad = m_first_bad_update.item<int64_t>();
+    if (m_pg) {
+      // every rank stops together: a loss that is not finite on one rank's
+      // batch stops them all (the averaged gradients reach every replica)
+      bool parameters_bad = false;
+      for (auto* module : {static_cast<torch::nn::Module*>(m_agent->actor().get()),
+                           static_cast<torch::nn::Module*>(m_agent->critic().get())}) {
+        for (const auto& p : module->named_parameters()) parameters_bad |= !torch::isfinite(p.value()).all().item<bool>();
+      }
+      torch::Tensor flags = torch::tensor(std::vector<int64_t>{bad, parameters_bad ? 1 : 0}, torch::kInt64);
+      m_pg->all_reduce_max(flags);
+      const int64_t any_bad = flags[0].item<int64_t>();
+      if (any_bad >= 0 && bad < 0) {
+        throw Error("training diverged: a loss was not finite on another rank at update " + std::to_string(any_bad) +
+                    " (before environment step " + std::to_string(m_env_steps) + "); the last good checkpoint is " +
+                    (m_last_checkpoint.empty() ? "none" : m_last_checkpoint));
+      }
+      if (flags[1].item<int64_t>() == 0 && any_bad < 0) return;
+    }
     if (bad >= 0) {
       throw Error("training diverged: a loss was not finite at update " + std::to_string(bad) +
                   " (before environment step " + std::to_string(m_env_steps) +
@@ -458,29 +579,64 @@ class Run {
   void log_row() {
     const EnvStats st = m_env->stats();
     const double seconds = now_seconds() - m_segment_start + m_interval.seconds;
-    const torch::Tensor sums = m_interval.loss_sums.to(torch::kCPU);
-    const double* l = sums.data_ptr<double>();
-    const double u = double(std::max<int64_t>(1, m_interval.updates));
-    const double e = double(std::max<int64_t>(1, m_interval.episodes));
+    torch::Tensor sums = m_interval.loss_sums.to(torch::kCPU);
     const int64_t resets = st.resets - m_interval.resets_before;
-    const double fresh = resets > 0 ? double(st.fresh_resets - m_interval.fresh_before) / double(resets) : 0.0;
-    auto nan_if_none = [&](double v) { return m_interval.updates ? v : NAN; };
-    m_last_success_rate = double(m_interval.successes) / e;
+    const int64_t fresh_resets = st.fresh_resets - m_interval.fresh_before;
+    double curriculum = double(m_env->curriculum().mean);
+    int64_t replay_bytes = m_replay->bytes();
+    Interval in = m_interval;  // its counts: this rank's, or (data-parallel) every rank's
+    double fresh = resets > 0 ? double(fresh_resets) / double(resets) : 0.0;
+    if (m_pg) {
+      // every rank's episodes and resets; the means of curriculum and losses over ranks
+      const double W = double(m_world);
+      torch::Tensor all = torch::cat({torch::tensor(std::vector<double>{double(in.episodes), double(in.successes),
+                                                                        double(in.collisions), double(in.timeouts),
+                                                                        double(in.length_sum), curriculum,
+                                                                        double(fresh_resets), double(resets),
+                                                                        double(replay_bytes)},
+                                                    torch::kFloat64),
+                                      sums});
+      m_pg->all_reduce_sum(all);
+      const double* a = all.data_ptr<double>();
+      in.episodes = int64_t(a[0]);
+      in.successes = int64_t(a[1]);
+      in.collisions = int64_t(a[2]);
+      in.timeouts = int64_t(a[3]);
+      in.length_sum = int64_t(a[4]);
+      curriculum = a[5] / W;
+      fresh = a[7] > 0 ? a[6] / a[7] : 0.0;
+      replay_bytes = int64_t(a[8]);
+      sums = all.narrow(0, 9, 7) / W;
+      m_last_curriculum_mean = curriculum;
+    }
+    const double* l = sums.data_ptr<double>();
+    const double u = double(std::max<int64_t>(1, in.updates));
+    const double e = double(std::max<int64_t>(1, in.episodes));
+    auto nan_if_none = [&](double v) { return in.updates ? v : NAN; };
+    m_last_success_rate = double(in.successes) / e;
+    const EnvStats kept = st;
+    auto next_interval = [&] {
+      m_interval = Interval{};
+      m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
+      m_interval.fresh_before = kept.fresh_resets;
+      m_interval.resets_before = kept.resets;
+      m_segment_start = now_seconds();
+    };
+    if (m_rank != 0) {  // metrics.csv and curves.png are rank 0's
+      next_interval();
+      return;
+    }
     char row[1024];
     std::snprintf(row, sizeof row,
                   "%lld,%.3f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%lld,%lld\n",
                   (long long)m_env_steps, m_wall_before + (now_seconds() - m_run_start),
-                  double(m_interval.env_steps) / std::max(seconds, 1e-9), double(m_interval.updates) / std::max(seconds, 1e-9),
-                  double(m_env->curriculum().mean), m_last_success_rate, double(m_interval.collisions) / e,
-                  double(m_interval.timeouts) / e, double(m_interval.length_sum) / e, nan_if_none(l[0] / u),
+                  double(in.env_steps) / std::max(seconds, 1e-9), double(in.updates) / std::max(seconds, 1e-9),
+                  curriculum, m_last_success_rate, double(in.collisions) / e,
+                  double(in.timeouts) / e, double(in.length_sum) / e, nan_if_none(l[0] / u),
                   nan_if_none(l[1] / u), nan_if_none(l[2] / u), nan_if_none(l[3] / u), nan_if_none(l[4] / u),
-                  nan_if_none(l[5] / u), discount(), fresh, (long long)m_replay->bytes(), (long long)m_updates);
+                  nan_if_none(l[5] / u), discount(), fresh, (long long)replay_bytes, (long long)m_updates);
     std::ofstream(metrics_path(), std::ios::app) << row;
-    m_interval = Interval{};
-    m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
-    m_interval.fresh_before = st.fresh_resets;
-    m_interval.resets_before = st.resets;
-    m_segment_start = now_seconds();
+    next_interval();
     draw_curves();
   }
 
@@ -509,13 +665,26 @@ class Run {
     write_png(render_line_plot(plot), (fs::path(m_config.out) / "curves.png").string());
   }
 
+  // One process: checkpoints/step-N holds everything. Data-parallel: rank 0's
+  // checkpoints/step-N holds the agent (networks, optimisers: the same on
+  // every rank), the world size and rank 0's own parts; rank r's
+  // ranks/rank-r/checkpoints/step-N holds its env, replay shard, trainer
+  // state and sampling generator. The shards are written first; rank 0's
+  // folder, written after a barrier, marks the whole checkpoint complete,
+  // and the shards of older ones are pruned only after a second barrier.
   void write_checkpoint_now() {
     CheckpointBlobs blobs;
     blobs["env"] = serialize_env_state(m_env->save_state());
-    {
+    if (m_rank == 0) {
       torch::serialize::OutputArchive ar;
       m_agent->save(ar);
       blobs["agent"] = bytes_of(archive_bytes(ar));
+    }
+    if (m_pg && m_rank == 0) {
+      nlohmann::json world;
+      world["world_size"] = m_world;
+      world["backend"] = m_pg->backend();
+      blobs["world"] = bytes_of(world.dump());
     }
     {
       torch::serialize::OutputArchive ar;
@@ -540,16 +709,23 @@ class Run {
     ar.write("interval_losses", m_interval.loss_sums.to(torch::kCPU));
     std::vector<int32_t> used(m_map_ids_used.begin(), m_map_ids_used.end());
     ar.write("map_ids_used", torch::tensor(used, torch::kInt32));
+    if (m_rank != 0) ar.write("agent_generator", m_agent->generator().get_state());
     blobs["trainer"] = bytes_of(archive_bytes(ar));
     char name[64];
     std::snprintf(name, sizeof name, "step-%012lld", (long long)m_env_steps);
-    const std::string dir = (fs::path(m_config.out) / "checkpoints" / name).string();
-    write_checkpoint(dir, blobs);
-    prune_checkpoints((fs::path(m_config.out) / "checkpoints").string(), m_config.keep_checkpoints);
-    m_last_checkpoint = dir;
-    // the map ids the run used (ID-Seen evaluation of an unbounded run)
+    const std::string dir = (checkpoints_folder() / name).string();
+    if (m_rank != 0) write_checkpoint(dir, blobs);
+    if (m_pg) m_pg->barrier();  // every shard is complete
+    if (m_rank == 0) {
+      write_checkpoint(dir, blobs);
+      prune_checkpoints(checkpoints_folder().string(), m_config.keep_checkpoints);
+    }
+    if (m_pg) m_pg->barrier();  // rank 0's folder is complete: older shards may go
+    if (m_rank != 0) prune_checkpoints(checkpoints_folder().string(), m_config.keep_checkpoints);
+    m_last_checkpoint = (fs::path(m_config.out) / "checkpoints" / name).string();
+    // the map ids this rank's environments used (ID-Seen evaluation of an unbounded run)
     nlohmann::json ids = used;
-    write_file_atomically((fs::path(m_config.out) / "map_ids.json").string(), ids.dump() + "\n");
+    write_file_atomically((own_folder() / "map_ids.json").string(), ids.dump() + "\n");
   }
 
   void progress(int64_t total) {
@@ -562,6 +738,13 @@ class Run {
   }
 
   TrainConfig m_config;
+  ProcessGroup* m_pg = nullptr;  // data-parallel runs
+  int32_t m_rank = 0, m_world = 1;
+  int64_t m_local_envs, m_local_batch;  // this rank's share of envs and batch
+  bool m_time_updates = false;
+  int64_t m_timed_updates = 0, m_update_all_reduces = 0, m_update_all_reduce_bytes = 0;
+  double m_update_seconds = 0, m_update_all_reduce_seconds = 0;
+  double m_last_curriculum_mean = 0;
   torch::Device m_device;
   ModelConfig m_model;
   std::unique_ptr<BatchEnv> m_env;
@@ -710,18 +893,107 @@ TrainConfig train_config_from_json(const std::string& text, TrainConfig c) {
   return c;
 }
 
-TrainResult train(const TrainConfig& config) {
-  validate(config);
-  if (!list_checkpoints((fs::path(config.out) / "checkpoints").string()).empty()) {
-    throw Error("output folder " + config.out + " holds a run already: resume it with --resume, or choose another");
-  }
-  Run run(config);
-  run.start_folder();
-  run.mark_start();
-  return run.run_to(config.steps);
+namespace {
+
+// Where a data-parallel run may not go: envs and batch split evenly, a rank
+// holds at least one step of its envs, at most 2^24 environments a rank.
+void validate_world(const TrainConfig& c, int32_t world) {
+  if (world <= 1) return;
+  auto reject = [&](const std::string& what) {
+    throw Error("invalid training setting for world size " + std::to_string(world) + ": " + what);
+  };
+  const std::string w = std::to_string(world);
+  if (c.envs % world != 0) reject("envs = " + std::to_string(c.envs) + " is not a multiple of " + w + " (each rank steps envs / world size environments)");
+  if (c.batch % world != 0) reject("batch = " + std::to_string(c.batch) + " is not a multiple of " + w + " (each rank draws batch / world size transitions)");
+  if (c.replay / world < c.envs / world) reject("replay = " + std::to_string(c.replay) + " leaves a rank less than one step of its envs");
+  if (c.envs / world > (int64_t(1) << 24)) reject("envs / world size must be <= 2^24");
 }
 
-TrainResult resume(const std::string& run_dir, int64_t steps) {
+// The first setting in which two configuration JSONs differ.
+std::string first_difference(const std::string& mine, const std::string& theirs) {
+  const nlohmann::json a = nlohmann::json::parse(mine), b = nlohmann::json::parse(theirs);
+  for (auto it = a.begin(); it != a.end(); ++it) {
+    if (!b.contains(it.key()) || b.at(it.key()) != it.value()) {
+      return "\"" + it.key() + "\" = " + it.value().dump() + " here, " +
+             (b.contains(it.key()) ? b.at(it.key()).dump() : std::string("absent")) + " on rank 0";
+    }
+  }
+  return "the settings' text";
+}
+
+// Binds this rank's GPU before any CUDA work: device LOCAL_RANK (Gloo may
+// share one GPU among ranks; NCCL needs one GPU per process).
+torch::Device bind_device(const TrainConfig& c, const DataParallel& parallel) {
+  if (c.device != "cuda") return torch::kCPU;
+  if (!parallel.launch) return torch::Device(torch::kCUDA);
+  const LaunchInfo& l = *parallel.launch;
+  const int64_t count = int64_t(torch::cuda::device_count());
+  const bool nccl = parallel.options.backend == "nccl" || (parallel.options.backend == "auto" && nccl_available());
+  int64_t index = l.local_rank;
+  if (index >= count) {
+    if (nccl) {
+      throw Error("rank " + std::to_string(l.rank) + ": LOCAL_RANK = " + std::to_string(l.local_rank) + " but this host has " +
+                  std::to_string(count) + " CUDA device(s): NCCL needs a GPU per process (--dist-backend gloo shares GPUs)");
+    }
+    index %= count;
+  }
+#if defined(HEXNAV_TORCH_CUDA)
+  c10::cuda::set_device(c10::DeviceIndex(index));
+#endif
+  return torch::Device(torch::kCUDA, c10::DeviceIndex(index));
+}
+
+// Runs `body` on a data-parallel rank: an error of this rank's own is
+// reported to the others (they stop, naming it) and carries "rank R: ".
+template <class Body>
+TrainResult as_rank(ProcessGroup& pg, Body body) {
+  try {
+    return body();
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    pg.report_failure(what);
+    if (what.rfind("rank ", 0) == 0) throw;
+    throw Error("rank " + std::to_string(pg.rank()) + ": " + what);
+  }
+}
+
+// The world size a checkpoint was written by (no "world" part: one process).
+int32_t world_size_of(const CheckpointBlobs& blobs) {
+  if (!blobs.count("world")) return 1;
+  const std::vector<uint8_t>& b = blobs.at("world");
+  return nlohmann::json::parse(b.begin(), b.end()).at("world_size").get<int32_t>();
+}
+
+std::string world_mismatch(const std::string& run_dir, int32_t saved, int32_t now) {
+  const std::string n = std::to_string(saved);
+  return "resume: the run in " + run_dir + " was trained by " + n + " process" + (saved == 1 ? "" : "es") +
+         " (world size " + n + "), this launch has world size " + std::to_string(now) +
+         ": resume it with the same number of processes (" +
+         (saved == 1 ? std::string("hexnav train --resume, without --nproc or torchrun")
+                     : "hexnav train --nproc " + n + " --resume, or torchrun --nproc-per-node " + n) + ")";
+}
+
+struct Chosen {
+  std::string checkpoint;  // its folder
+  CheckpointBlobs blobs;
+};
+
+// The newest checkpoint of `run_dir` that reads back whole.
+Chosen newest_readable_checkpoint(const std::string& run_dir) {
+  const std::vector<std::string> checkpoints = list_checkpoints((fs::path(run_dir) / "checkpoints").string());
+  if (checkpoints.empty()) throw Error("resume: " + run_dir + " has no complete checkpoint");
+  std::string failures;
+  for (auto it = checkpoints.rbegin(); it != checkpoints.rend(); ++it) {
+    try {
+      return {*it, read_checkpoint(*it)};
+    } catch (const Error& e) {
+      failures += std::string("\n  ") + e.what();
+    }
+  }
+  throw Error("resume: no checkpoint of " + run_dir + " reads back whole:" + failures);
+}
+
+TrainConfig read_run_config(const std::string& run_dir, int64_t steps) {
   std::ifstream in((fs::path(run_dir) / "config.json").string());
   if (!in) throw Error("resume: " + run_dir + " has no config.json (not a run folder)");
   std::stringstream text;
@@ -729,26 +1001,123 @@ TrainResult resume(const std::string& run_dir, int64_t steps) {
   TrainConfig config = train_config_from_json(text.str());
   config.out = run_dir;
   if (steps > 0) config.steps = steps;
-  validate(config);
-  check_writable_folder(run_dir);
-  const std::vector<std::string> checkpoints = list_checkpoints((fs::path(run_dir) / "checkpoints").string());
-  if (checkpoints.empty()) throw Error("resume: " + run_dir + " has no complete checkpoint");
-  // the newest checkpoint that reads back whole
-  std::string failures;
-  for (auto it = checkpoints.rbegin(); it != checkpoints.rend(); ++it) {
-    try {
-      read_checkpoint(*it);
-    } catch (const Error& e) {
-      failures += std::string("\n  ") + e.what();
-      continue;
+  return config;
+}
+
+}  // namespace
+
+TrainResult train(const TrainConfig& config, const DataParallel& parallel) {
+  if (!parallel.launch) {
+    validate(config);
+    if (!list_checkpoints((fs::path(config.out) / "checkpoints").string()).empty()) {
+      throw Error("output folder " + config.out + " holds a run already: resume it with --resume, or choose another");
     }
-    Run run(config);
-    run.restore(*it);
+    Run run(config, nullptr, parallel.options, bind_device(config, parallel));
+    run.start_folder();
+    run.mark_start();
+    return run.run_to(config.steps);
+  }
+  std::unique_ptr<ProcessGroup> pg = ProcessGroup::join(*parallel.launch, parallel.options);
+  return as_rank(*pg, [&] {
+    // every rank trains rank 0's settings; a launch that gave them others is an error
+    TrainConfig mine = config;
+    mine.progress = false;
+    const std::string text = train_config_json(mine);
+    const std::string root = pg->shared("config", text);
+    if (root != text) {
+      throw Error("rank " + std::to_string(pg->rank()) + "'s settings differ from rank 0's (every rank needs the same " +
+                  "command line): " + first_difference(text, root));
+    }
+    validate(config);
+    validate_world(config, pg->world_size());
+    const fs::path own = rank_folder(config.out, pg->rank()) / "checkpoints";
+    if (!list_checkpoints(own.string()).empty()) {
+      throw Error("output folder " + config.out + " holds a run already (" + own.string() +
+                  "): resume it with --resume, or choose another");
+    }
+    const torch::Device device = bind_device(config, parallel);
+    pg->start_collectives(device);
+    Run run(config, pg.get(), parallel.options, device);
+    run.start_folder();
+    run.mark_start();
+    TrainResult r = run.run_to(config.steps);
+    pg->barrier();  // every rank has finished
+    return r;
+  });
+}
+
+TrainResult resume(const std::string& run_dir, int64_t steps, const DataParallel& parallel) {
+  if (!parallel.launch) {
+    TrainConfig config = read_run_config(run_dir, steps);
+    validate(config);
+    check_writable_folder(run_dir);
+    Chosen chosen = newest_readable_checkpoint(run_dir);
+    const int32_t saved = world_size_of(chosen.blobs);
+    if (saved != 1) throw Error(world_mismatch(run_dir, saved, 1));
+    if (!chosen.blobs.count("agent")) throw Error("checkpoint " + chosen.checkpoint + " has no agent part");
+    Run run(config, nullptr, parallel.options, bind_device(config, parallel));
+    run.restore(chosen.checkpoint, chosen.blobs, chosen.blobs.at("agent"));
     write_file_atomically((fs::path(run_dir) / "config.json").string(), train_config_json(config) + "\n");
     run.mark_start();
     return run.run_to(config.steps);
   }
-  throw Error("resume: no checkpoint of " + run_dir + " reads back whole:" + failures);
+  std::unique_ptr<ProcessGroup> pg = ProcessGroup::join(*parallel.launch, parallel.options);
+  return as_rank(*pg, [&] {
+    const int32_t rank = pg->rank(), world = pg->world_size();
+    // Rank 0 chooses the checkpoint; every rank resumes rank 0's settings.
+    Chosen chosen;
+    nlohmann::json plan;
+    if (rank == 0) {
+      try {
+        const TrainConfig config = read_run_config(run_dir, steps);
+        validate(config);
+        check_writable_folder(run_dir);
+        chosen = newest_readable_checkpoint(run_dir);
+        const int32_t saved = world_size_of(chosen.blobs);
+        if (saved != world) throw Error(world_mismatch(run_dir, saved, world));
+        if (!chosen.blobs.count("agent")) throw Error("checkpoint " + chosen.checkpoint + " has no agent part");
+        plan["config"] = train_config_json(config);
+        plan["checkpoint"] = fs::path(chosen.checkpoint).filename().string();
+      } catch (const Error& e) {
+        plan["error"] = e.what();
+      }
+    }
+    plan = nlohmann::json::parse(pg->shared("resume", plan.dump()));
+    if (plan.contains("error")) {
+      throw Error(rank == 0 ? plan.at("error").get<std::string>()
+                            : "rank 0 cannot resume " + run_dir + ": " + plan.at("error").get<std::string>());
+    }
+    TrainConfig config = train_config_from_json(plan.at("config").get<std::string>());
+    config.out = run_dir;
+    validate(config);
+    validate_world(config, world);
+    const std::string name = plan.at("checkpoint").get<std::string>();
+    if (rank != 0) {
+      const fs::path shards = rank_folder(run_dir, rank) / "checkpoints";
+      check_writable_folder(shards.string());
+      const std::string shard = (shards / name).string();
+      try {
+        chosen = {shard, read_checkpoint(shard)};
+      } catch (const Error& e) {
+        throw Error("cannot resume from " + name + ": this rank's shard does not read back (" + e.what() + ")");
+      }
+      // shards newer than the checkpoint (a write that rank 0 never completed) go
+      for (const std::string& other : list_checkpoints(shards.string())) {
+        if (fs::path(other).filename().string() > name) fs::remove_all(other);
+      }
+    }
+    const torch::Device device = bind_device(config, parallel);
+    pg->start_collectives(device);
+    Run run(config, pg.get(), parallel.options, device);
+    std::vector<uint8_t> agent = rank == 0 ? chosen.blobs.at("agent") : std::vector<uint8_t>{};
+    pg->broadcast_bytes(agent, 0);
+    run.restore(chosen.checkpoint, chosen.blobs, agent);
+    write_file_atomically((rank_folder(run_dir, rank) / "config.json").string(), train_config_json(config) + "\n");
+    run.mark_start();
+    TrainResult r = run.run_to(config.steps);
+    pg->barrier();
+    return r;
+  });
 }
 
 }  // namespace hexnav::learn

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "env/config.h"
+#include "learn/launch.h"
 #include "learn/model_config.h"
 
 namespace hexnav::learn {
@@ -69,6 +70,17 @@ void validate(const TrainConfig& config);
 std::string train_config_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const std::string& json, TrainConfig base = {});
 
+// A data-parallel launch (DESIGN section 5, "Multi-GPU"; launch.h). Without
+// a launch the run is one process with no process group. With one, every
+// setting of TrainConfig stays global: each of the W ranks steps envs / W
+// environments, draws batch / W transitions per update from its replay
+// shard of replay / W, and makes the same number of updates, so the replay
+// ratio and Table 4 hold at any W (envs and batch must be multiples of W).
+struct DataParallel {
+  std::optional<LaunchInfo> launch;  // torchrun's variables (launch_from_environment)
+  DistributedOptions options;
+};
+
 // What a finished run reports.
 struct TrainResult {
   int64_t env_steps = 0;
@@ -77,12 +89,18 @@ struct TrainResult {
   double curriculum_mean = 0;
   double success_rate = 0;   // over the episodes of the last metrics interval
   std::string last_checkpoint;
+  int32_t world_size = 1;   // processes that trained together
+  std::string backend;      // "nccl" or "gloo" (data-parallel runs)
 };
 
-// Trains from scratch into config.out (which must not hold a run yet).
-TrainResult train(const TrainConfig& config);
+// Trains from scratch into config.out (which must not hold a run yet). In a
+// data-parallel launch every rank calls it with the same settings (rank 0's
+// are compared with each rank's: a difference is an error naming it).
+TrainResult train(const TrainConfig& config, const DataParallel& parallel = {});
 // Continues the run in `run_dir` from its newest complete checkpoint, to
-// `steps` environment steps in all (0: the configured number).
-TrainResult resume(const std::string& run_dir, int64_t steps = 0);
+// `steps` environment steps in all (0: the configured number). A
+// data-parallel run resumes at the world size it was trained with (else an
+// error naming both); rank 0 chooses the checkpoint and shares the agent.
+TrainResult resume(const std::string& run_dir, int64_t steps = 0, const DataParallel& parallel = {});
 
 }  // namespace hexnav::learn

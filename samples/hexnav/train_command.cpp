@@ -19,7 +19,31 @@ struct TrainOptions {
   learn::TrainConfig config;
   std::string encoder = "hex-pma", size = "paper", device, config_file, resume, generators = "forest,ruins";
   bool dry_run = false, no_progress = false;
+  int32_t nproc = 0;                      // --nproc: launch this many ranks here
+  learn::DistributedOptions distributed;  // --dist-backend, --dist-timeout, --time-collectives
 };
+
+// This process's own command line (/proc/self/cmdline), for --nproc to run again.
+std::vector<std::string> own_command_line() {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::vector<std::string> out;
+  for (std::string arg; std::getline(in, arg, '\0');) out.push_back(arg);
+  return out;
+}
+
+// The command line without --nproc and its value (the ranks' command line).
+std::vector<std::string> without_nproc(const std::vector<std::string>& argv) {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < argv.size(); ++i) {
+    if (argv[i] == "--nproc") {
+      ++i;
+      continue;
+    }
+    if (argv[i].rfind("--nproc=", 0) == 0) continue;
+    out.push_back(argv[i]);
+  }
+  return out;
+}
 
 std::vector<std::string> split_commas(const std::string& s) {
   std::vector<std::string> out;
@@ -31,9 +55,21 @@ std::vector<std::string> split_commas(const std::string& s) {
 }
 
 int run_train(CLI::App* cmd, TrainOptions& o) {
+  learn::validate(o.distributed);
+  learn::DataParallel parallel;
+  parallel.launch = learn::launch_from_environment();
+  parallel.options = o.distributed;
+  if (o.nproc > 0 && !o.dry_run) {
+    if (parallel.launch) {
+      throw Error("--nproc " + std::to_string(o.nproc) + " inside a launch (RANK and WORLD_SIZE are set, e.g. by " +
+                  "torchrun): one launcher at a time");
+    }
+    return learn::launch_local_processes(o.nproc, without_nproc(own_command_line()), o.distributed.timeout_seconds);
+  }
   if (!o.resume.empty()) {
     const int64_t steps = cmd->count("--steps") ? o.config.steps : 0;
-    const learn::TrainResult r = learn::resume(o.resume, steps);
+    const learn::TrainResult r = learn::resume(o.resume, steps, parallel);
+    if (r.world_size > 1 && parallel.launch->rank != 0) return kExitOk;  // rank 0 speaks for the run
     std::cout << "resumed " << o.resume << " to " << r.env_steps << " environment steps (" << r.updates
               << " updates, " << r.wall_seconds << " s in all); curriculum mean " << r.curriculum_mean
               << ", success " << r.success_rate << "; curves in " << o.resume << "/curves.png\n";
@@ -96,9 +132,12 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
     std::cout << learn::format_parameter_report(r) << "\n" << learn::train_config_json(c) << "\n";
     return kExitOk;
   }
-  const learn::TrainResult r = learn::train(c);
+  const learn::TrainResult r = learn::train(c, parallel);
+  if (r.world_size > 1 && parallel.launch->rank != 0) return kExitOk;  // rank 0 speaks for the run
   std::cout << "trained " << learn::encoder_kind_name(c.encoder) << " for " << r.env_steps << " environment steps ("
-            << r.updates << " updates) in " << r.wall_seconds << " s; curriculum mean " << r.curriculum_mean
+            << r.updates << " updates) in " << r.wall_seconds << " s"
+            << (r.world_size > 1 ? " on " + std::to_string(r.world_size) + " ranks (" + r.backend + ")" : std::string())
+            << "; curriculum mean " << r.curriculum_mean
             << ", success " << r.success_rate << "; run folder " << c.out << " (metrics.csv, curves.png, checkpoints/)\n";
   return kExitOk;
 }
@@ -158,6 +197,20 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--keep-checkpoints", c.keep_checkpoints, "Checkpoints kept")->capture_default_str();
   cmd->add_flag("--zero-triangle-features", c.zero_triangle_features,
                 "Control run: the encoders see zeroed geometry (triangle features, rasters)");
+  cmd->add_option("--nproc", o->nproc,
+                  "Data-parallel: run N ranks on this host (torchrun's variables, a store served here); "
+                  "envs and batch are split among them")
+      ->check(CLI::Range(1, learn::kMaxWorldSize));
+  cmd->add_option("--dist-backend", o->distributed.backend,
+                  "Data-parallel reduction: auto (NCCL on CUDA where built in, else Gloo), nccl or gloo")
+      ->check(CLI::IsMember({"auto", "nccl", "gloo"}))
+      ->capture_default_str();
+  cmd->add_option("--dist-timeout", o->distributed.timeout_seconds,
+                  "Data-parallel: seconds after which a rank that died or hangs stops the others")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_flag("--time-collectives", o->distributed.time_collectives,
+                "Data-parallel: time the all-reduces against the update (collectives.json in the run folder)");
   cmd->callback([cmd, o, action] { *action = [cmd, o] { return run_train(cmd, *o); }; });
 }
 
