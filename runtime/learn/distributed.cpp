@@ -272,7 +272,7 @@ class Watchdog {
                             m_launch.master_addr + ":" + std::to_string(m_launch.master_port) + " and WORLD_SIZE " +
                             std::to_string(W) + "?)"
                       : "rank " + std::to_string(peer) + " stopped answering: no heartbeat for " +
-                            fmt_seconds(seconds_since(peer_changed)) + " (it died, or its host is unreachable)";
+                            fmt_seconds(seconds_since(peer_changed)) + " (it died, is stopped, or its host is unreachable)";
               report_and_stop(why);
             }
           }
@@ -383,7 +383,7 @@ class ProcessGroupImpl {
             seen[q] = {v, Clock::now()};
           } else if (seconds_since(it->second.second) > stale) {
             return "rank " + std::to_string(q) + " stopped answering: no heartbeat for " +
-                   fmt_seconds(seconds_since(it->second.second)) + " (it died, or its host is unreachable)";
+                   fmt_seconds(seconds_since(it->second.second)) + " (it died, is stopped, or its host is unreachable)";
           }
         }
       } catch (const std::exception&) {

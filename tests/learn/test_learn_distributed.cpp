@@ -32,9 +32,11 @@
 #include <thread>
 
 #include "core/error.h"
+#include "env/batch_env.h"
 #include "learn/checkpoint_files.h"
 #include "learn/distributed.h"
 #include "learn/trainer.h"
+#include "tensors/torch_tensors.h"
 
 extern char** environ;
 
@@ -271,6 +273,35 @@ TEST_CASE("torchrun's variables give the launch; a bad one is an error naming it
   CHECK_THROWS_WITH(validate(o), Catch::Contains("mpi"));
 }
 
+TEST_CASE("a rank's environments have their own reset streams; rank 0's are a one-process run's", "[learn][dist]") {
+  // the bounded regime: every rank draws from the same maps, so only the
+  // streams keep two ranks' episodes apart
+  EnvConfig c;
+  c.num_envs = 16;
+  c.seed = 3;
+  c.regime = Regime::bounded;
+  c.bounded_seeds = 4;
+  c.budget = parse_budget("simple");
+  c.obs = ObsKind::none;
+  c.num_threads = 1;
+  auto starts = [&](int32_t rank) {
+    EnvConfig e = c;
+    e.rank = rank;
+    auto env = make_batch_env(e);
+    const torch::Tensor x = as_tensors(*env).at("state/position").clone();
+    return x;
+  };
+  const torch::Tensor one_process = starts(0);
+  CHECK(torch::equal(one_process, starts(0)));
+  const torch::Tensor rank1 = starts(1), rank2 = starts(2);
+  CHECK(!torch::equal(one_process, rank1));
+  CHECK(!torch::equal(rank1, rank2));
+  EnvConfig big = c;
+  big.rank = 1;
+  big.num_envs = (1 << 24) + 1;
+  CHECK_THROWS_WITH(validate_config(big), Catch::Contains("2^24"));
+}
+
 TEST_CASE("an unreachable master is an error naming MASTER_ADDR:MASTER_PORT", "[learn][dist]") {
   if (!distributed_available()) {
     WARN("no c10d in this build: skipped");
@@ -292,9 +323,9 @@ TEST_CASE("an unreachable master is an error naming MASTER_ADDR:MASTER_PORT", "[
 // The child mode of the next case: one rank (its launch in the variables),
 // kUpdates updates on its own batches, its final parameters into a file.
 TEST_CASE("data-parallel child: one rank of the agent test", "[.dist-child]") {
-  test::deterministic_setup(0);
   const auto launch = launch_from_environment();
-  REQUIRE(launch.has_value());
+  if (!launch || !std::getenv("HEXNAV_TEST_DIST_OUT")) return;  // only as a child of the next case
+  test::deterministic_setup(0);
   const torch::Device device = test_device() == "cuda" ? torch::Device(torch::kCUDA, 0) : torch::Device(torch::kCPU);
   DistributedOptions o;
   o.backend = test_backend();
@@ -339,14 +370,26 @@ TEST_CASE("Gloo ranks stay identical after 50 updates, equal to one process aver
     INFO("rank " << r << ":\n" << read_text(dir + "/rank-" + std::to_string(r) + ".log"));
     REQUIRE(exited_ok(status));
   }
-  std::vector<std::vector<torch::Tensor>> ranks(size_t(world));
+  std::vector<std::vector<torch::Tensor>> ranks{size_t(world)};
   for (int r = 0; r < world; ++r) torch::load(ranks[size_t(r)], dir + "/rank-" + std::to_string(r) + ".pt");
 
+  if (!exact() && world > 1) {
+    // On CUDA every agent of one process draws its noise from the device's
+    // one default generator: the threads' draws interleave, so no
+    // one-process reference exists; the ranks' agreement is the test.
+    for (int r = 1; r < world; ++r) {
+      int64_t same = 0;
+      for (size_t i = 0; i < ranks[0].size(); ++i) same += torch::equal(ranks[size_t(r)][i], ranks[0][i]);
+      CHECK(same == int64_t(ranks[0].size()));
+    }
+    fs::remove_all(dir);
+    return;
+  }
   // the reference: one process, one thread and agent per rank, gradients averaged in memory
   test::deterministic_setup(0);
   const torch::Device device = test_device() == "cuda" ? torch::Device(torch::kCUDA, 0) : torch::Device(torch::kCPU);
   const ModelConfig c = model_config(ModelSize::small);
-  std::vector<std::vector<Batch>> batches(size_t(world));
+  std::vector<std::vector<Batch>> batches{size_t(world)};
   std::vector<std::unique_ptr<SacAgent>> agents;
   for (int r = 0; r < world; ++r) {
     for (int k = 0; k < kUpdates; ++k) batches[size_t(r)].push_back(rank_batch(r, k, c, device));
