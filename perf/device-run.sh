@@ -2,10 +2,13 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, widths, profile, source
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, dist, widths, profile, source
 #   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA, then a resume to TRAIN_RESUME_STEPS; the run folder packed as run.tar.gz
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
+#   dist: the data-parallel tests ([dist]) on CUDA with NCCL at world size 1 and Gloo at world size 2 on one GPU,
+#         then the all-reduce's share of a paper-size HEX-PMA update for each (collectives.json, DIST_STEPS env steps)
+#         (needs Gloo's headers: carry .devdeps made by ../shared/tools/device-deps.sh .devdeps libgloo-dev)
 #   profile: Nsight Compute's device time per kernel of the step at B = PROFILE_ENVS (default 65536)
 #   widths: the step at WIDTH_ENVS with 1, 2 and 4 warps per reset (HEXNAV_RESET_GROUP_WARPS)
 #   source: warp-state samples per source line of the reset and step kernels (SOURCE_KERNELS), most first
@@ -21,7 +24,7 @@ pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/nu
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests learn_tests train train_resume sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
+  for k in configure build gpu_tests torch_tests learn_tests train train_resume dist_tests_nccl_1 dist_tests_gloo_2 dist_time_nccl_1 dist_time_gloo_2 sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck pytest bench baseline widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -144,6 +147,32 @@ if has train; then
   fi
   cat "$run/metrics.csv" 2>/dev/null | cut -d, -f1-10 | column -s, -t | tail -n 15
   (cd "$OUT" && tar czf run.tar.gz --exclude=checkpoints "$(basename "$run")" && rm -rf "$(basename "$run")") || true
+fi
+
+if has dist; then
+  grep -E "data-parallel training \(c10d\)" "$OUT/configure.log" 2>/dev/null | tail -n 1
+  for combo in "nccl 1" "gloo 2"; do
+    read -r backend world <<<"$combo"
+    HEXNAV_TEST_DIST_DEVICE=cuda HEXNAV_TEST_DIST_BACKEND=$backend HEXNAV_TEST_DIST_WORLD=$world \
+      timeout ${DIST_TESTS_TIMEOUT:-300} "$build/tests/hexnav_learn_tests" "[dist]" --durations yes \
+      >"$OUT/dist_tests_${backend}_$world.log" 2>&1 && result[dist_tests_${backend}_$world]=passed \
+      || result[dist_tests_${backend}_$world]=FAILED
+    tail -n 12 "$OUT/dist_tests_${backend}_$world.log"
+  done
+  for combo in "nccl 1" "gloo 2"; do
+    read -r backend world <<<"$combo"
+    run="$OUT/dist-$backend-$world"
+    rm -rf "$run"
+    t0=$(date +%s)
+    timeout ${DIST_TIMEOUT:-240} "$build/samples/hexnav" train --encoder hex-pma --device cuda --nproc $world \
+      --dist-backend $backend --time-collectives --steps ${DIST_STEPS:-6400} --warmup ${DIST_WARMUP:-3200} \
+      --log-every 3200 --checkpoint-every 1000000 --no-progress --out "$run" ${DIST_ARGS:-} \
+      >"$OUT/dist_time_${backend}_$world.log" 2>&1 && result[dist_time_${backend}_$world]="ok in $(( $(date +%s) - t0 )) s" \
+      || result[dist_time_${backend}_$world]=FAILED
+    tail -n 3 "$OUT/dist_time_${backend}_$world.log"
+    [[ -f $run/collectives.json ]] && cp "$run/collectives.json" "$OUT/collectives_${backend}_$world.json" && cat "$run/collectives.json"
+    rm -rf "$run"
+  done
 fi
 
 if has widths; then
