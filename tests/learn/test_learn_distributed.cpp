@@ -232,7 +232,7 @@ class ThreadAverage {
 
 }  // namespace
 
-TEST_CASE("torchrun's variables give the launch; a bad one is an error naming it", "[learn][dist]") {
+TEST_CASE("torchrun's variables give the launch, and a bad one is an error naming it", "[learn][dist]") {
   using Vars = std::map<std::string, std::string>;
   auto launch = [](const Vars& v) {
     return launch_from_environment([&v](const char* name) -> const char* {
@@ -273,7 +273,7 @@ TEST_CASE("torchrun's variables give the launch; a bad one is an error naming it
   CHECK_THROWS_WITH(validate(o), Catch::Contains("mpi"));
 }
 
-TEST_CASE("a rank's environments have their own reset streams; rank 0's are a one-process run's", "[learn][dist]") {
+TEST_CASE("a rank's environments have their own reset streams, and rank 0's are a one-process run's", "[learn][dist]") {
   // the bounded regime: every rank draws from the same maps, so only the
   // streams keep two ranks' episodes apart
   EnvConfig c;
@@ -564,7 +564,7 @@ TEST_CASE("a data-parallel run resumes bit for bit, and two hosts on 127.0.0.1 t
   }
 }
 
-TEST_CASE("a killed rank stops the others within the timeout, naming it; --nproc leaves no process behind",
+TEST_CASE("a killed rank stops the others within the timeout, naming it, and --nproc leaves no process behind",
           "[learn][dist][trainer][faults]") {
   if (!distributed_available() || !device_answers()) return;
   const int world = std::max(2, test_world());
