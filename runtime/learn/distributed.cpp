@@ -218,6 +218,7 @@ class Watchdog {
 
   static std::string heartbeat_key(int32_t r) { return "hb/" + std::to_string(r); }
   static std::string done_key(int32_t r) { return "done/" + std::to_string(r); }
+  static std::string ack_key(int32_t r) { return "ack/" + std::to_string(r); }
 
  private:
   void loop() {
@@ -253,7 +254,10 @@ class Watchdog {
         store_down_since = -1;
         if (m_store->check({"failed"})) {
           const std::string why = text_of(m_store->get("failed"));
-          if (claim_stop()) stop_process(why);
+          if (claim_stop()) {
+            m_store->set(ack_key(r), bytes_of("1"));  // the store's server may wait for it
+            stop_process(why);
+          }
           continue;
         }
         if (W > 1 && !peer_done) {
@@ -362,6 +366,26 @@ class ProcessGroupImpl {
 
   std::string prefix() const { return "rank " + std::to_string(launch.rank) + ": "; }
 
+  // A rank that serves the store and stops after writing `failed` stays a
+  // little, until the others have read it (their watchdogs acknowledge), so
+  // that they report the cause rather than a store that went away.
+  void linger_for_acknowledgements() {
+    if (launch.rank != 0 || launch.agent_store || launch.world_size < 2) return;
+    std::vector<std::string> keys;
+    for (int32_t q = 1; q < launch.world_size; ++q) keys.push_back(Watchdog::ack_key(q));
+    const double limit = std::min(options.timeout_seconds, 3.0 * watchdog->tick() + 2.0);
+    const Clock::time_point start = Clock::now();
+    try {
+      while (seconds_since(start) < limit) {
+        bool all = true;
+        for (const std::string& k : keys) all = all && store->check({k});
+        if (all) return;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+    } catch (const std::exception&) {
+    }
+  }
+
   // After a collective failed: who is at fault? Waits for a report or a
   // silent heartbeat for a short while (a killed rank's heartbeat stops at
   // once; Gloo's error comes as its sockets close).
@@ -373,7 +397,10 @@ class ProcessGroupImpl {
     int store_failures = 0;
     while (seconds_since(start) < limit) {
       try {
-        if (store->check({"failed"})) return text_of(store->get("failed"));
+        if (store->check({"failed"})) {
+          store->set(Watchdog::ack_key(launch.rank), bytes_of("1"));
+          return text_of(store->get("failed"));
+        }
         for (int32_t q = 0; q < launch.world_size; ++q) {
           if (q == launch.rank || store->check({Watchdog::done_key(q)})) continue;
           const std::string v =
@@ -402,6 +429,7 @@ class ProcessGroupImpl {
         store->set("failed", bytes_of(why + " [seen by rank " + std::to_string(launch.rank) + "]"));
       } catch (const std::exception&) {
       }
+      linger_for_acknowledgements();
     }
     throw Error(prefix() + what + " #" + std::to_string(n) + " failed: " + why + " (" + backend_name + ": " + error +
                 ")");
@@ -598,6 +626,7 @@ void ProcessGroup::report_failure(const std::string& what) {
     g.store->set("failed", bytes_of("rank " + std::to_string(g.launch.rank) + " failed: " + what));
   } catch (const std::exception&) {
   }
+  g.linger_for_acknowledgements();
 }
 
 #endif  // HEXNAV_WITH_C10D

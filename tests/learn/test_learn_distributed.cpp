@@ -642,3 +642,24 @@ TEST_CASE("a killed rank stops the others within the timeout, naming it, and --n
   fs::remove_all(dir);
   for (const char* ext : {".json", ".0.log", ".1.log", ".launcher.log"}) fs::remove(dir + ext);
 }
+
+TEST_CASE("a rank that fails on its own error stops the others, which name it and the error", "[learn][dist][faults]") {
+  if (!distributed_available() || !device_answers()) return;
+  const std::string dir = fresh_dir("differ");
+  tiny_config(dir + ".json", dir, 480);
+  const int port = free_port();
+  // rank 1 is given other settings: it stops before training, and so must rank 0
+  auto args0 = train_args(dir + ".json"), args1 = train_args(dir + ".json");
+  args1.insert(args1.end(), {"--steps", "960"});
+  const pid_t p0 = spawn(args0, host_variables(0, 2, port), dir + ".0.log");
+  const pid_t p1 = spawn(args1, host_variables(1, 2, port), dir + ".1.log");
+  const int s1 = wait_for(p1, 60), s0 = wait_for(p0, 60);
+  const std::string log0 = read_text(dir + ".0.log"), log1 = read_text(dir + ".1.log");
+  INFO("rank 0:\n" << log0 << "\nrank 1:\n" << log1);
+  CHECK(!exited_ok(s0));
+  CHECK(!exited_ok(s1));
+  CHECK_THAT(log1, Catch::Contains("rank 1's settings differ from rank 0's") && Catch::Contains("\"steps\" = 960"));
+  CHECK_THAT(log0, Catch::Contains("rank 1 failed") && Catch::Contains("settings differ"));
+  fs::remove_all(dir);
+  for (const char* ext : {".json", ".0.log", ".1.log"}) fs::remove(dir + ext);
+}
