@@ -567,6 +567,10 @@ TEST_CASE("a data-parallel run resumes bit for bit, and two hosts on 127.0.0.1 t
 TEST_CASE("a killed rank stops the others within the timeout, naming it, and --nproc leaves no process behind",
           "[learn][dist][trainer][faults]") {
   if (!distributed_available() || !device_answers()) return;
+  if (test_backend() == "nccl" && torch::cuda::device_count() < 2) {
+    WARN("NCCL needs a GPU per rank and this test two ranks: skipped (run it with HEXNAV_TEST_DIST_BACKEND=gloo)");
+    return;
+  }
   const int world = std::max(2, test_world());
   const std::string dir = fresh_dir("kill");
   const double timeout = 10;
