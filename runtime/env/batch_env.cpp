@@ -25,6 +25,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.no_sight_probability = c.reset.no_sight_probability;
   sp.goal_in_start_component = c.reset.goal_in_start_component;
   sp.seed = seed;
+  sp.rank = c.rank;
   return sp;
 }
 

@@ -41,6 +41,7 @@ struct StepParams {
   float no_sight_probability = 0.5f;  // times t: the chance a reset asks for no line of sight
   bool goal_in_start_component = true;  // the reachability rule (ResetConfig)
   uint64_t seed = 0;
+  int32_t rank = 0;               // data-parallel rank: environment e's reset stream is e + rank * 2^24
 };
 
 // ------------------------------------------------------------- curriculum
