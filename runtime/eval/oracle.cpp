@@ -1,4 +1,5 @@
 #include "eval/oracle.h"
+#include "maps/components.h"
 
 #include <algorithm>
 #include <cmath>
@@ -97,30 +98,12 @@ Mesh build_mesh(const ProcessedGeometry& geometry) {
   return mesh;
 }
 
-std::vector<int32_t> component_labels(const std::vector<FreeTriangle>& triangles) {
-  const int32_t n = int32_t(triangles.size());
-  std::vector<int32_t> label(n, -1);
-  int32_t next = 0;
-  std::vector<int32_t> stack;
-  for (int32_t start = 0; start < n; ++start) {
-    if (label[start] >= 0) continue;
-    label[start] = next;
-    stack.assign(1, start);
-    while (!stack.empty()) {
-      const int32_t t = stack.back();
-      stack.pop_back();
-      for (int32_t nb : triangles[t].nb)
-        if (nb >= 0 && label[nb] < 0) label[nb] = next, stack.push_back(nb);
-    }
-    ++next;
-  }
-  return label;
-}
-
 }  // namespace
 
+// The sampler's labels (maps/components.h), so "no path" and "another
+// component" are one rule.
 std::vector<int32_t> free_components(const ProcessedGeometry& geometry) {
-  return component_labels(build_mesh(geometry).triangles);
+  return label_free_components(geometry.free_triangles).of_triangle;
 }
 
 struct OraclePlanner::Graph {
@@ -781,7 +764,7 @@ OraclePlanner::OraclePlanner(const ProcessedGeometry& geometry, std::vector<int3
   g->triangles = std::move(mesh.triangles);
   g->obstacle_triangles = geometry.obstacle_triangles;
   g->obstacle_of_triangle = geometry.obstacle_of_triangle;
-  if (components.empty()) components = component_labels(g->triangles);
+  if (components.empty()) components = free_components(geometry);
   if (components.size() != g->triangles.size())
     throw Error("oracle: " + std::to_string(components.size()) + " component labels for " +
                 std::to_string(g->triangles.size()) + " free triangles");
