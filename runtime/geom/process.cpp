@@ -10,6 +10,9 @@
 #include <CGAL/Polygon_2_algorithms.h>
 #include <CGAL/Polygon_set_2.h>
 #include <CGAL/Polygon_with_holes_2.h>
+#include <CGAL/Spatial_sort_traits_adapter_2.h>
+#include <CGAL/property_map.h>
+#include <CGAL/spatial_sort.h>
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 
 #include <algorithm>
@@ -292,6 +295,8 @@ std::vector<Polygon> to_float_polygons_by_face(const ExactPolygonSet& set) {
 
 // Whether GEOS accepts the polygon, as validate_obstacles does.
 bool geos_valid(const geos::Context& ctx, const Polygon& polygon) {
+  const PolygonFault fault = check_polygon_by_sweep(polygon).fault;
+  if (fault != PolygonFault::undecided) return fault == PolygonFault::none;
   geos::Geometry g = geos::make_polygon(ctx, polygon);
   const char valid = GEOSisValid_r(ctx.get(), g.get());
   if (valid != 0 && valid != 1) throw Error("GEOS: validity check failed: " + ctx.last_error());
@@ -392,11 +397,29 @@ Overlap interiors_overlap(const Ring& a, const Ring& b) {
   return Overlap::none;
 }
 
+// Rings of up to this many vertices are inserted vertex by vertex along the
+// ring, as hexnav always has: the order of CGAL's faces, and so of a map's
+// triangles (which the reset sampler's area cdf and the observations index),
+// depends on the insertion order, and every map so far was built this way.
+constexpr std::size_t kRingInsertedInOrder = 1024;
+
+// Inserts a closed ring as constraints. Along the ring, each vertex of a
+// long convex run lands outside the hull of the ones before and flips the
+// whole fan they left: O(n^2) flips for a round ring. Longer rings therefore
+// have their vertices inserted first in CGAL's spatial order (a Hilbert
+// sort, deterministic), then their edges: O(n log n).
 void insert_ring(Cdt& cdt, const Ring& ring) {
   std::vector<CdtPoint> points;
   points.reserve(ring.size());
   for (const Vec2d& v : ring) points.emplace_back(v.x, v.y);
-  cdt.insert_constraint(points.begin(), points.end(), /*close=*/true);
+  if (points.size() <= kRingInsertedInOrder) {
+    cdt.insert_constraint(points.begin(), points.end(), /*close=*/true);
+    return;
+  }
+  std::vector<std::pair<std::size_t, std::size_t>> edges;
+  edges.reserve(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) edges.emplace_back(i, (i + 1) % points.size());
+  cdt.insert_constraints(points.begin(), points.end(), edges.begin(), edges.end());
 }
 
 // Flood fill from `start` across unconstrained edges, giving every face
@@ -547,6 +570,99 @@ double ring_signed_area(const Ring& ring) {
     twice += a.x * b.y - a.y * b.x;
   }
   return 0.5 * twice;
+}
+
+PolygonCheck check_polygon_by_sweep(const Polygon& polygon) {
+  auto fault = [](PolygonFault f, Vec2d at = {0, 0}, std::size_t ring = 0) {
+    PolygonCheck c;
+    c.fault = f;
+    c.at = at;
+    c.ring = ring;
+    return c;
+  };
+  auto vec = [](const CdtPoint& p) { return Vec2d{p.x(), p.y()}; };
+  // the rings without repeated consecutive vertices, one after another
+  std::vector<CdtPoint> points;
+  std::vector<std::size_t> first, ring_of;  // first[r]: ring r's first point; ring_of[k]: point k's ring
+  for (std::size_t r = 0; r <= polygon.holes.size(); ++r) {
+    first.push_back(points.size());
+    for (const Vec2d& v : without_repeats(r == 0 ? polygon.outer : polygon.holes[r - 1])) {
+      points.emplace_back(v.x, v.y);
+      ring_of.push_back(r);
+    }
+    if (points.size() - first.back() < 3) return fault(PolygonFault::undecided);
+  }
+  first.push_back(points.size());
+  const std::size_t total = points.size();
+  if (polygon.holes.empty() && CGAL::is_simple_2(points.begin(), points.end(), Epick())) return fault(PolygonFault::none);
+  auto next = [&](std::size_t k) { return k + 1 < first[ring_of[k] + 1] ? k + 1 : first[ring_of[k]]; };
+
+  // every vertex once: a repeat within a ring is a self-touch, one across rings a touch GEOS judges
+  std::vector<std::size_t> sorted(total);
+  std::iota(sorted.begin(), sorted.end(), std::size_t(0));
+  std::sort(sorted.begin(), sorted.end(), [&](std::size_t a, std::size_t b) { return points[a] < points[b]; });
+  for (std::size_t k = 1; k < total; ++k) {
+    const std::size_t a = sorted[k - 1], b = sorted[k];
+    if (points[a] != points[b]) continue;
+    return ring_of[a] == ring_of[b] ? fault(PolygonFault::self_touch, vec(points[a]))
+                                    : fault(PolygonFault::undecided);
+  }
+  // the input vertex at a point, or total
+  std::vector<CdtPoint> sorted_points(total);
+  for (std::size_t k = 0; k < total; ++k) sorted_points[k] = points[sorted[k]];
+  auto input_vertex = [&](const CdtPoint& p) {
+    const auto it = std::lower_bound(sorted_points.begin(), sorted_points.end(), p);
+    return it != sorted_points.end() && *it == p ? sorted[std::size_t(it - sorted_points.begin())] : total;
+  };
+
+  // the CDT of all edges, vertices inserted in spatial order (O(n log n))
+  Cdt cdt;
+  std::vector<std::size_t> order(sorted);
+  using SortTraits = CGAL::Spatial_sort_traits_adapter_2<Epick, CGAL::Pointer_property_map<CdtPoint>::const_type>;
+  CGAL::spatial_sort(order.begin(), order.end(), SortTraits(CGAL::make_property_map(std::as_const(points))));
+  std::vector<Cdt::Vertex_handle> vertex(total);
+  FaceHandle hint;
+  for (std::size_t k : order) {
+    vertex[k] = cdt.insert(points[k], hint);
+    hint = vertex[k]->face();
+  }
+  for (std::size_t k = 0; k < total; ++k) cdt.insert_constraint(vertex[k], vertex[next(k)]);
+
+  // a crossing adds a vertex where the edges cross
+  if (cdt.number_of_vertices() != total) {
+    for (auto v = cdt.finite_vertices_begin(); v != cdt.finite_vertices_end(); ++v)
+      if (input_vertex(v->point()) == total) return fault(PolygonFault::crossing, vec(v->point()));
+    return fault(PolygonFault::undecided);
+  }
+  // a vertex on an edge (or edges that overlap) splits the edge
+  for (std::size_t k = 0; k < total; ++k) {
+    if (cdt.is_edge(vertex[k], vertex[next(k)])) continue;
+    const Vec2d a = vec(points[k]), b = vec(points[next(k)]);
+    auto around = cdt.incident_vertices(vertex[k]), done = around;
+    do {
+      if (cdt.is_infinite(around)) continue;
+      const Vec2d c = vec(around->point());
+      if (exact_orientation(a, b, c) != 0 || !(dot(c - a, b - a) > 0)) continue;
+      // c is on the edge: a touch of two rings is GEOS's to judge
+      const std::size_t owner = input_vertex(around->point());
+      if (owner < total && ring_of[owner] != ring_of[k]) return fault(PolygonFault::undecided);
+      return fault(PolygonFault::self_touch, c);
+    } while (++around != done);
+    return fault(PolygonFault::undecided);
+  }
+
+  // disjoint simple rings: the shell outermost, every hole directly inside it
+  mark_nesting_levels(cdt);
+  for (std::size_t r = 1; r + 1 < first.size(); ++r) {
+    FaceHandle f;
+    int i = 0;
+    if (!cdt.is_edge(vertex[first[r]], vertex[first[r] + 1], f, i)) return fault(PolygonFault::undecided);
+    const int outside = std::min(f->info().nesting_level, f->neighbor(i)->info().nesting_level);
+    // (a shell inside a hole: that hole is outside the shell)
+    if (outside == 0) return fault(PolygonFault::hole_outside, {0, 0}, r);
+    if (outside > 1) return fault(PolygonFault::nested_hole, {0, 0}, r);
+  }
+  return fault(PolygonFault::none);
 }
 
 ProcessedGeometry process_obstacles(const std::vector<Polygon>& obstacles, const std::string& where) {

@@ -99,6 +99,35 @@ std::string locate(const std::string& where, std::size_t i, const Polygon& p, Ve
          std::to_string((best_vertex + 1) % n) + ")";
 }
 
+// Invalid polygons of up to this many vertices are explained by GEOS (its
+// words, its location); larger ones by the sweep, as GEOS can take O(n^2)
+// to find the problem (check_polygon_by_sweep).
+constexpr std::size_t kGeosExplainedVertices = 4096;
+
+std::size_t vertex_count(const Polygon& p) {
+  std::size_t n = p.outer.size();
+  for (const Ring& h : p.holes) n += h.size();
+  return n;
+}
+
+// The sweep's finding in the words of our rules (a fault other than none or undecided).
+std::string explain(const std::string& where, std::size_t i, const Polygon& p, const PolygonCheck& c) {
+  switch (c.fault) {
+    case PolygonFault::crossing:
+      return locate(where, i, p, c.at) + ": the polygon intersects itself (two edges cross) at " +
+             point_text(c.at.x, c.at.y);
+    case PolygonFault::self_touch:
+      return locate(where, i, p, c.at) + ": the polygon intersects itself (a ring meets itself) at " +
+             point_text(c.at.x, c.at.y);
+    case PolygonFault::hole_outside:
+      return ring_prefix(where, i, c.ring) + ": the hole lies outside its shell";
+    case PolygonFault::nested_hole:
+      return ring_prefix(where, i, c.ring) + ": the hole lies inside another hole";
+    default:
+      return where + ": obstacle " + std::to_string(i) + ": the polygon is invalid";
+  }
+}
+
 void check_ring(const std::string& where, std::size_t i, std::size_t r, const Ring& ring) {
   const std::size_t n = open_size(ring);
   for (std::size_t k = 0; k < n; ++k) {
@@ -159,6 +188,10 @@ void validate_obstacles(const std::vector<Polygon>& obstacles, const std::string
   geos::Context ctx;
   for (std::size_t i = 0; i < obstacles.size(); ++i) {
     const Polygon& p = obstacles[i];
+    const PolygonCheck sweep = check_polygon_by_sweep(p);
+    if (sweep.fault == PolygonFault::none) continue;
+    if (sweep.fault != PolygonFault::undecided && vertex_count(p) > kGeosExplainedVertices)
+      throw Error(explain(where, i, p, sweep));
     geos::Geometry g = geos::make_polygon(ctx, p);
     char* reason = nullptr;
     GEOSGeometry* location = nullptr;
