@@ -856,6 +856,39 @@ nb::dict observe_states(PyBatchEnv& self, nb::handle map_ids, nb::handle positio
   return arrays_of(self, out, "obs/");
 }
 
+// set_state's inputs: NumPy arrays on the cpu of the dtype and shape, on
+// both backends.
+nb::ndarray<nb::ro, nb::device::cpu> host_state_input(nb::handle h, const char* name, nb::dlpack::dtype dtype,
+                                                      const char* dtype_name, int64_t n, bool pairs) {
+  const std::string want = std::string(dtype_name) + " [" + (n < 0 ? std::string("N") : std::to_string(n)) +
+                           (pairs ? ", 2]" : "]") + " C-contiguous array on the cpu";
+  nb::ndarray<nb::ro, nb::device::cpu> a;
+  if (!nb::try_cast(h, a, false)) {
+    fail(std::string("set_state: ") + name + " must be a " + want + ", got a " + type_name_of(h));
+  }
+  const bool shape_ok = a.ndim() == (pairs ? 2u : 1u) && (n < 0 || a.shape(0) == size_t(n)) &&
+                        (!pairs || a.shape(1) == 2);
+  const bool contiguous = shape_ok && (a.shape(0) <= 1 || a.stride(0) == (pairs ? 2 : 1)) &&
+                          (!pairs || a.stride(1) == 1);
+  if (a.dtype() != dtype || !shape_ok || !contiguous) {
+    fail(std::string("set_state: ") + name + " must be a " + want + ", got " + dtype_text(a.dtype()) + " " +
+         shape_text(a) + (contiguous || !shape_ok ? "" : " (strided)"));
+  }
+  return a;
+}
+
+void set_state(PyBatchEnv& self, nb::handle env_indices, nb::handle positions, nb::handle goals, nb::handle map_ids) {
+  auto e = host_state_input(env_indices, "env_indices", nb::dtype<int32_t>(), "int32", -1, false);
+  const int64_t n = int64_t(e.shape(0));
+  auto x = host_state_input(positions, "positions", nb::dtype<float>(), "float32", n, true);
+  auto g = host_state_input(goals, "goals", nb::dtype<float>(), "float32", n, true);
+  auto ids = host_state_input(map_ids, "map_ids", nb::dtype<int32_t>(), "int32", n, false);
+  nb::gil_scoped_release release;
+  std::lock_guard<std::mutex> lock(self.mutex());
+  self.env().set_state(static_cast<const int32_t*>(e.data()), static_cast<const float*>(x.data()),
+                       static_cast<const float*>(g.data()), static_cast<const int32_t*>(ids.data()), n);
+}
+
 nb::dict map_store_stats(PyBatchEnv& self) {
   const MapStoreStats s = self.env().map_store().stats();
   nb::dict d;
@@ -1110,6 +1143,13 @@ NB_MODULE(_hexnav, m) {
            "cuda). Returns a dict like the observation (E, tri_mask, ... with N rows) over env-owned memory, "
            "overwritten by the next call. The maps must be in the map store (pinned, or in the pool). Bad input "
            "raises hexnav.Error naming the row and value, and writes nothing.")
+      .def("set_state", &set_state, "env_indices"_a, "positions"_a, "goals"_a, "map_ids"_a,
+           "Places environments in given states, the validated way to change state (the state/ buffers are the "
+           "environment's own): env_indices int32 [N], positions and goals float32 [N, 2], map_ids int32 [N] (maps "
+           "the pool holds now, as state/map_id names them), NumPy arrays on both devices. Step count 0; episode, "
+           "difficulty and the step outputs kept; the observation is recomputed. An index outside [0, B) or "
+           "repeated, a point not finite, outside D or in or on an obstacle, a goal at its position, or a map "
+           "not in the pool raises hexnav.Error naming the row and value, and nothing is written.")
       .def("map_store_stats", &map_store_stats,
            "The map store: {'maps': resident, 'bytes': their host bytes, 'pins', 'max_bytes': the bound (0: none)}.")
       .def("pin_maps", [](PyBatchEnv& s, nb::handle ids) { change_pins(s, ids, true); }, "map_ids"_a,

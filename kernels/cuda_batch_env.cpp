@@ -87,6 +87,11 @@ class CudaBatchEnv final : public BatchEnv {
         cudaHostAlloc(reinterpret_cast<void**>(&m_h_state_error), sizeof(StateErrorRecord), cudaHostAllocMapped));
     *m_h_state_error = StateErrorRecord{};
     HEXNAV_CUDA_CHECK(cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_d_state_error), m_h_state_error, 0));
+    HEXNAV_CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&m_h_env_state_error), sizeof(EnvStateErrorRecord),
+                                    cudaHostAllocMapped));
+    *m_h_env_state_error = EnvStateErrorRecord{};
+    HEXNAV_CUDA_CHECK(
+        cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_st.host_state_error), m_h_env_state_error, 0));
 
     const int64_t B = config.num_envs;
     auto field = [&](const char* name, DType t, std::vector<int64_t> shape) {
@@ -123,6 +128,9 @@ class CudaBatchEnv final : public BatchEnv {
     m_st.head_before = small + 5;
     m_st.reset_count = small + 6;
     m_st.blocks_finished = small + 7;
+    m_scratch.emplace_back(sizeof(unsigned long long));
+    m_st.bad_state = m_scratch.back().as<unsigned long long>();
+    HEXNAV_CUDA_CHECK(cudaMemset(m_st.bad_state, 0xff, sizeof(unsigned long long)));
     m_scratch.emplace_back(sizeof(Curriculum));
     m_st.curriculum = m_scratch.back().as<Curriculum>();
     m_scratch.emplace_back(kStepTotals * sizeof(int64_t));
@@ -150,6 +158,7 @@ class CudaBatchEnv final : public BatchEnv {
     HEXNAV_CUDA_CHECK_NOTHROW(cudaStreamSynchronize(m_copy_stream));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_bad_action));
     HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_state_error));
+    HEXNAV_CUDA_CHECK_NOTHROW(cudaFreeHost(m_h_env_state_error));
     m_obs_bank.reset();
     m_state_storage.clear();
     m_storage.clear();
@@ -193,18 +202,48 @@ class CudaBatchEnv final : public BatchEnv {
                     m_stream);  // the step kernel copies bad_action to m_h_bad_action
     ++m_step_calls;
     m_refresh_due = m_pool.streaming() && m_step_calls % m_config.refresh_steps == 0;
-    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+    // the step checked the state it read; a refused step's flag keeps the observation unwritten
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe_current_state();
   }
 
+  // Checks the state (a caller may have written the state buffers), then
+  // observes it; a bad environment is reported at the next synchronising call.
   void observe() override {
-    ObserveInputs in;
-    in.position = m_s.position;
-    in.goal = m_s.goal;
-    in.map_slot = m_s.map_slot;
-    in.maps = bank().d_views();
-    in.B = m_config.num_envs;
-    in.max_triangles = bank().max_triangles();
-    launch_observation(in, bank().d_raster(), m_obs_outputs);
+    launch_check_env_state(m_s, bank().size(), m_st, m_config.num_envs, m_stream);
+    observe_current_state();
+    launch_publish_env_state_error(m_s, m_st, m_stream);
+  }
+
+  void set_state(const int32_t* env_indices, const float* positions, const float* goals, const int32_t* map_ids,
+                 int64_t n) override {
+    if (is_capturing()) throw Error("set_state: called during a CUDA graph capture");
+    const StatePlacement p = check_set_state(m_config.num_envs, m_pool, env_indices, positions, goals, map_ids, n);
+    if (p.env.empty()) return;
+    // the state arrays, patched on the host and written back in stream order
+    const size_t B = size_t(m_config.num_envs);
+    std::vector<Vec2> position(B), goal(B);
+    std::vector<int32_t> map_slot(B), map_id(B), step_count(B);
+    synchronize_stream();
+    HEXNAV_CUDA_CHECK(cudaMemcpy(position.data(), m_s.position, B * sizeof(Vec2), cudaMemcpyDeviceToHost));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(goal.data(), m_s.goal, B * sizeof(Vec2), cudaMemcpyDeviceToHost));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(map_slot.data(), m_s.map_slot, B * 4, cudaMemcpyDeviceToHost));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(map_id.data(), m_s.map_id, B * 4, cudaMemcpyDeviceToHost));
+    HEXNAV_CUDA_CHECK(cudaMemcpy(step_count.data(), m_s.step_count, B * 4, cudaMemcpyDeviceToHost));
+    for (size_t i = 0; i < p.env.size(); ++i) {
+      const size_t e = size_t(p.env[i]);
+      position[e] = p.position[i];
+      goal[e] = p.goal[i];
+      map_slot[e] = p.slot[i];
+      map_id[e] = p.map_id[i];
+      step_count[e] = 0;
+    }
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_s.position, position.data(), B * sizeof(Vec2), cudaMemcpyHostToDevice, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_s.goal, goal.data(), B * sizeof(Vec2), cudaMemcpyHostToDevice, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_s.map_slot, map_slot.data(), B * 4, cudaMemcpyHostToDevice, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_s.map_id, map_id.data(), B * 4, cudaMemcpyHostToDevice, m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_s.step_count, step_count.data(), B * 4, cudaMemcpyHostToDevice, m_stream));
+    synchronize_stream();  // the host arrays go out of scope
+    if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
   }
 
   void synchronize() override { throw_pending_error(/*wait=*/true); }
@@ -395,6 +434,20 @@ class CudaBatchEnv final : public BatchEnv {
     return m_state_triangle_bound;
   }
 
+  // The environment's own observation of its current state; written nothing
+  // while st.bad_state is set (a refused step or observe).
+  void observe_current_state() {
+    ObserveInputs in;
+    in.position = m_s.position;
+    in.goal = m_s.goal;
+    in.map_slot = m_s.map_slot;
+    in.maps = bank().d_views();
+    in.B = m_config.num_envs;
+    in.max_triangles = bank().max_triangles();
+    in.refused = m_st.bad_state;
+    launch_observation(in, bank().d_raster(), m_obs_outputs);
+  }
+
   // The observation kernels of the configuration's kind into `out`
   // (observation_layout order).
   void launch_observation(const ObserveInputs& in, const RasterStaticsView* raster,
@@ -431,6 +484,7 @@ class CudaBatchEnv final : public BatchEnv {
     const int32_t small[8] = {INT32_MAX, 0, 0, 0, 0, 0, 0, 0};
     HEXNAV_CUDA_CHECK(cudaMemcpyAsync(m_st.bad_action, small, sizeof(small), cudaMemcpyHostToDevice, m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.totals, 0, kStepTotals * sizeof(int64_t), m_stream));
+    HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.bad_state, 0xff, sizeof(unsigned long long), m_stream));  // all reset
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_st.slot_used, 0, size_t(m_pool.size()), m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.outcome, 0, size_t(m_config.num_envs), m_stream));
     HEXNAV_CUDA_CHECK(cudaMemsetAsync(m_s.reward, 0, size_t(m_config.num_envs) * 4, m_stream));
@@ -440,6 +494,7 @@ class CudaBatchEnv final : public BatchEnv {
     if (m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
     HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));  // pinned sources above go out of scope
     *m_h_bad_action = INT32_MAX;
+    *m_h_env_state_error = EnvStateErrorRecord{};
   }
 
   // A refused step (non-finite action) or observe_states (a bad row) is
@@ -453,7 +508,8 @@ class CudaBatchEnv final : public BatchEnv {
     if (wait) HEXNAV_CUDA_CHECK(cudaStreamSynchronize(m_stream));
     const int32_t bad = *static_cast<volatile const int32_t*>(m_h_bad_action);
     const unsigned long long refused = static_cast<volatile StateErrorRecord*>(m_h_state_error)->code_row;
-    if (bad == INT32_MAX && refused == ~0ull) return;
+    const unsigned long long bad_state = static_cast<volatile EnvStateErrorRecord*>(m_h_env_state_error)->code_env;
+    if (bad == INT32_MAX && refused == ~0ull && bad_state == ~0ull) return;
     synchronize_stream();
     if (bad != INT32_MAX) {
       const int32_t clear = INT32_MAX;
@@ -462,10 +518,36 @@ class CudaBatchEnv final : public BatchEnv {
       throw Error("step: actions[" + std::to_string(bad / 2) + "][" + std::to_string(bad % 2) +
                   "] was not finite: that step and any queued after it were refused and changed no state");
     }
+    if (m_h_env_state_error->code_env != ~0ull) {
+      const EnvStateErrorRecord r = *m_h_env_state_error;
+      HEXNAV_CUDA_CHECK(cudaMemset(m_st.bad_state, 0xff, sizeof(unsigned long long)));
+      *m_h_env_state_error = EnvStateErrorRecord{};
+      throw Error(describe_env_state_error(r, m_pool.size()));
+    }
     const StateErrorRecord r = *m_h_state_error;
     HEXNAV_CUDA_CHECK(cudaMemset(m_states.refused, 0xff, sizeof(unsigned long long)));
     *m_h_state_error = StateErrorRecord{};
     throw Error(describe_state_error(r));
+  }
+
+  // The CPU backend's words (check_env_state) for a state the device refused.
+  static std::string describe_env_state_error(const EnvStateErrorRecord& r, int32_t pool_size) {
+    std::ostringstream msg;
+    msg << (r.from_observe ? "observe" : "step") << ": environment " << (r.code_env >> 8) << ": ";
+    switch (EnvStateError(r.code_env & 0xff)) {
+      case EnvStateError::map_slot_out_of_range:
+        msg << "state/map_slot = " << r.map_slot << " is not a pool slot (must be in [0, " << pool_size << "))";
+        break;
+      case EnvStateError::position_not_finite:
+        msg << "state/position = (" << r.position[0] << ", " << r.position[1] << ") is not finite";
+        break;
+      case EnvStateError::goal_not_finite:
+        msg << "state/goal = (" << r.goal[0] << ", " << r.goal[1] << ") is not finite";
+        break;
+    }
+    msg << ": that call and any queued after it were refused and changed no state (observations unwritten); the "
+           "state buffers are the environment's own: change state with set_state";
+    return msg.str();
   }
 
   static std::string describe_state_error(const StateErrorRecord& r) {
@@ -555,6 +637,7 @@ class CudaBatchEnv final : public BatchEnv {
   int32_t* m_h_bad_action = nullptr;  // pinned, mapped: written by the step kernel
   StateErrorRecord* m_h_state_error = nullptr;  // pinned, mapped: written after each observe_states
   StateErrorRecord* m_d_state_error = nullptr;  // its device address
+  EnvStateErrorRecord* m_h_env_state_error = nullptr;  // pinned, mapped: written by each step and observe()
   uint64_t m_seed = 0;
   int64_t m_step_calls = 0;
   bool m_refresh_due = false;  // the pool refreshes at the start of the next step

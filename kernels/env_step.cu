@@ -17,11 +17,23 @@ void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePoo
   // overlapped launches: each kernel's blocks are scheduled while the one
   // before finishes (the step is latency-bound, so the launch gaps count)
   launch_kernel_overlapped("check_actions_kernel", check_actions_kernel, dim3(blocks_for(int64_t(B) * 2)),
-                           dim3(kThreadsPerBlock), 0, stream, d_actions, int64_t(B) * 2, st.bad_action);
+                           dim3(kThreadsPerBlock), 0, stream, d_actions, int64_t(B) * 2, st.bad_action, s, B,
+                           pool.size, st.bad_state);
   launch_kernel_overlapped("step_envs_kernel", step_envs_kernel, dim3(unsigned(step_blocks_for(B))),
                            dim3(kStepThreads), 0, stream, s, reinterpret_cast<const Vec2*>(d_actions), pool, sp, st, B);
   launch_kernel_overlapped("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)),
                            dim3(kResetThreads), 0, stream, s, pool, sp, st, /*first=*/0);
+}
+
+void launch_check_env_state(const EnvArrays& s, int32_t pool_size, const StepDeviceState& st, int32_t B,
+                            cudaStream_t stream) {
+  launch_kernel("check_env_state_kernel", check_env_state_kernel, dim3(blocks_for(B)), dim3(kThreadsPerBlock), 0,
+                stream, s, B, pool_size, st.bad_state);
+}
+
+void launch_publish_env_state_error(const EnvArrays& s, const StepDeviceState& st, cudaStream_t stream) {
+  launch_kernel("publish_env_state_error_kernel", publish_env_state_error_kernel, dim3(1), dim3(1), 0, stream, s,
+                st);
 }
 
 void launch_env_reset_all(const EnvArrays& s, const DevicePool& pool, const StepParams& sp,

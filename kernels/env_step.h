@@ -9,6 +9,24 @@
 
 namespace hexnav {
 
+// Why the step (or observe) refused an environment's state, written into
+// the state by a caller (the CPU backend's check_env_state, on the device).
+enum class EnvStateError : uint32_t {
+  map_slot_out_of_range = 1,
+  position_not_finite = 2,
+  goal_not_finite = 3,
+};
+
+// The first refused environment's record, published to mapped host memory
+// by the step (or observe) that found it, raised at the next synchronising
+// call (the pattern of observe_states' StateErrorRecord).
+struct EnvStateErrorRecord {
+  unsigned long long code_env = ~0ull;  // (environment << 8) | EnvStateError, ~0 when none
+  int32_t from_observe = 0;             // 1: found by observe(), 0: by step()
+  int32_t map_slot = 0;                 // the environment's state as it was read
+  float position[2] = {0, 0}, goal[2] = {0, 0};
+};
+
 // Per-step scratch and counters in device memory.
 struct StepDeviceState {
   int32_t* block_resets = nullptr;       // [blocks * kStepThreads] each step block's finished environments, ascending
@@ -18,6 +36,10 @@ struct StepDeviceState {
   int32_t* reset_count = nullptr;  // [1] how many finished
   int32_t* bad_action = nullptr;   // [1] lowest non-finite action element, INT32_MAX if none
   int32_t* host_bad_action = nullptr;  // [1] pinned host memory: bad_action as of the last step
+  // [1] the lowest refused environment's (e << 8) | EnvStateError, ~0 if none;
+  // set, the step moves nothing and the observation kernels write nothing
+  unsigned long long* bad_state = nullptr;
+  EnvStateErrorRecord* host_state_error = nullptr;  // [1] pinned, mapped: bad_state's record as of the last step
   int32_t* step_successes = nullptr;  // [1] this call's successes
   int32_t* step_collisions = nullptr; // [1]
   int32_t* step_truncations = nullptr;// [1]
@@ -50,11 +72,20 @@ inline int32_t step_blocks_for(int32_t B) { return (B + kStepThreads - 1) / kSte
 // by the grid, reset_group_warps).
 int32_t reset_blocks_for(int32_t B, int32_t sm_count);
 
-// One step: action check, move and flags, curriculum, auto-resets. All
-// asynchronous on `stream`; a non-finite action leaves every state untouched
-// and sets *bad_action.
+// One step: action and state check, move and flags, curriculum,
+// auto-resets. All asynchronous on `stream`; a non-finite action, or an
+// environment whose map slot is outside [0, pool.size) or whose position or
+// goal is not finite, leaves every state untouched and sets *bad_action or
+// *bad_state (the step publishes the record to st.host_state_error).
 void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePool& pool, const StepParams& sp,
                      const StepDeviceState& st, int32_t B, cudaStream_t stream);
+
+// observe()'s own state check: sets *st.bad_state for the lowest bad
+// environment (as the step does), so the observation kernels given
+// st.bad_state as `refused` write nothing; then publishing the record.
+void launch_check_env_state(const EnvArrays& s, int32_t pool_size, const StepDeviceState& st, int32_t B,
+                            cudaStream_t stream);
+void launch_publish_env_state_error(const EnvArrays& s, const StepDeviceState& st, cudaStream_t stream);
 
 // Resets every environment (episode 0), as at construction or reset(seed).
 void launch_env_reset_all(const EnvArrays& s, const DevicePool& pool, const StepParams& sp,

@@ -29,14 +29,67 @@ __device__ inline PoolView pool_view_of(const DevicePool& pool, int32_t head) {
   return v;
 }
 
-// Finds the lowest index of a non-finite action element.
+// Environment e's state as a caller may have written it: its map slot must
+// index the pool, its position and goal be finite (the CPU backend's
+// check_env_state); the lowest bad environment goes to *bad_state.
+__device__ inline void check_env_state(const EnvArrays& s, int32_t e, int32_t pool_size,
+                                       unsigned long long* bad_state) {
+  const int32_t slot = s.map_slot[e];
+  const Vec2 x = s.position[e], g = s.goal[e];
+  EnvStateError why;
+  if (slot < 0 || slot >= pool_size) {
+    why = EnvStateError::map_slot_out_of_range;
+  } else if (!(isfinite(x.x) && isfinite(x.y))) {
+    why = EnvStateError::position_not_finite;
+  } else if (!(isfinite(g.x) && isfinite(g.y))) {
+    why = EnvStateError::goal_not_finite;
+  } else {
+    return;
+  }
+  atomicMin(bad_state, (static_cast<unsigned long long>(e) << 8) | static_cast<unsigned long long>(why));
+}
+
+// Finds the lowest index of a non-finite action element (n = 2 B of them)
+// and the lowest environment whose state is out of range.
 // Launched overlapped, like the step's other two kernels: each waits for
 // the kernel before it, then lets the next one launch.
-__global__ void check_actions_kernel(const float* actions, int64_t n, int32_t* bad_action) {
+__global__ void check_actions_kernel(const float* actions, int64_t n, int32_t* bad_action, EnvArrays s, int32_t B,
+                                     int32_t pool_size, unsigned long long* bad_state) {
   const int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x;
   wait_for_previous_kernel();  // the actions may come from the kernel before
   let_next_kernel_launch();
   if (i < n && !isfinite(actions[i])) atomicMin(bad_action, int32_t(i));
+  if (i < B) check_env_state(s, int32_t(i), pool_size, bad_state);
+}
+
+// observe()'s state check, one thread per environment.
+__global__ void check_env_state_kernel(EnvArrays s, int32_t B, int32_t pool_size, unsigned long long* bad_state) {
+  const int64_t e = int64_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (e < B) check_env_state(s, int32_t(e), pool_size, bad_state);
+}
+
+// Copies *bad_state and the refused environment's state to the mapped host
+// record (a plain store of the code when nothing was refused).
+__device__ inline void publish_env_state_error(const EnvArrays& s, const StepDeviceState& st, int32_t from_observe) {
+  const unsigned long long code_env = *st.bad_state;
+  if (code_env == ~0ull) {
+    st.host_state_error->code_env = code_env;
+    return;
+  }
+  const int32_t e = int32_t(code_env >> 8);
+  EnvStateErrorRecord r;
+  r.code_env = code_env;
+  r.from_observe = from_observe;
+  r.map_slot = s.map_slot[e];
+  r.position[0] = s.position[e].x;
+  r.position[1] = s.position[e].y;
+  r.goal[0] = s.goal[e].x;
+  r.goal[1] = s.goal[e].y;
+  *st.host_state_error = r;
+}
+
+__global__ void publish_env_state_error_kernel(EnvArrays s, StepDeviceState st) {
+  publish_env_state_error(s, st, /*from_observe=*/1);
 }
 
 constexpr int32_t kWarpSize = 32;
@@ -122,7 +175,8 @@ __global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, co
   const int32_t lane = int32_t(threadIdx.x) % kWarpSize, warp = int32_t(threadIdx.x) / kWarpSize;
   wait_for_previous_kernel();
   let_next_kernel_launch();
-  const bool refused = *st.bad_action != INT32_MAX;  // refused step: nothing moves, nothing finishes
+  // refused step (a bad action or state): nothing moves, nothing finishes
+  const bool refused = *st.bad_action != INT32_MAX || *st.bad_state != ~0ull;
   bool done = false;
   if (e < B && !refused) {
     const Outcome o = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
@@ -153,6 +207,7 @@ __global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, co
     if (!refused) finish_step(st, pool, B, /*first=*/0, n);
     *st.blocks_finished = 0;
     *st.host_bad_action = *st.bad_action;  // pinned host memory: no copy in the step's chain
+    publish_env_state_error(s, st, /*from_observe=*/0);
   }
 }
 

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -227,4 +228,146 @@ TEST_CASE("a state written out of range through the state buffers is refused by 
   CHECK_THROWS_WITH(env->step(actions.data()), Catch::Contains("environment 3: state/goal"));
   goal[7] = gy;
   CHECK_NOTHROW(env->step(actions.data()));
+}
+
+namespace {
+
+// Every buffer's bytes (state, step outputs and observation).
+std::vector<std::vector<uint8_t>> all_bytes(BatchEnv& env) {
+  std::vector<std::vector<uint8_t>> out;
+  for (const BufferView& v : env.buffers()) {
+    const auto* p = static_cast<const uint8_t*>(v.data);
+    out.emplace_back(p, p + v.bytes());
+  }
+  return out;
+}
+
+EnvConfig two_map_config() {
+  EnvConfig c;
+  c.num_envs = 4;
+  c.maps = {open_map(), open_map()};
+  c.obs = ObsKind::hex;
+  c.reset.fixed_difficulty = 0.0f;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("set_state places environments on a pool map at a position and goal, step count 0, observation recomputed",
+          "[env][hardening][state]") {
+  auto env = make_batch_env(two_map_config());
+  std::vector<float> actions(8, 0.0f);
+  for (int t = 0; t < 3; ++t) env->step(actions.data());
+  const auto* step_count = static_cast<const int32_t*>(env->buffer("state/step_count").data);
+  const auto* episode = static_cast<const uint32_t*>(env->buffer("state/episode").data);
+  const std::vector<uint32_t> episodes(episode, episode + 4);
+  const std::vector<int32_t> envs = {2, 0};
+  const std::vector<float> x = {0.2f, 0.3f, 0.6f, 0.5f}, g = {0.7f, 0.8f, 0.1f, 0.1f};
+  const std::vector<int32_t> ids = {1, 0};
+  env->set_state(envs.data(), x.data(), g.data(), ids.data(), 2);
+  const auto* position = static_cast<const float*>(env->buffer("state/position").data);
+  const auto* goal = static_cast<const float*>(env->buffer("state/goal").data);
+  const auto* map_id = static_cast<const int32_t*>(env->buffer("state/map_id").data);
+  const auto* map_slot = static_cast<const int32_t*>(env->buffer("state/map_slot").data);
+  for (int i = 0; i < 2; ++i) {
+    const int e = envs[size_t(i)];
+    CHECK(position[2 * e] == x[size_t(2 * i)]);
+    CHECK(position[2 * e + 1] == x[size_t(2 * i + 1)]);
+    CHECK(goal[2 * e] == g[size_t(2 * i)]);
+    CHECK(goal[2 * e + 1] == g[size_t(2 * i + 1)]);
+    CHECK(map_id[e] == ids[size_t(i)]);
+    CHECK(map_slot[e] == ids[size_t(i)]);  // explicit maps: slot i holds map i
+    CHECK(step_count[e] == 0);
+  }
+  CHECK(step_count[1] == 3);
+  CHECK(std::vector<uint32_t>(episode, episode + 4) == episodes);
+  // the observation is the one observe_states gives for those states
+  const std::vector<BufferView> expected = env->state_observation_buffers(2);
+  env->observe_states(ids.data(), x.data(), g.data(), 2, expected);
+  for (const BufferView& o : expected) {
+    const BufferView own = env->buffer("obs/" + o.name.substr(o.name.find('/') + 1));
+    const int64_t row = o.bytes() / 2;
+    const auto* a = static_cast<const uint8_t*>(o.data);
+    const auto* b = static_cast<const uint8_t*>(own.data);
+    INFO(o.name);
+    CHECK(std::memcmp(a, b + 2 * row, size_t(row)) == 0);
+    CHECK(std::memcmp(a + row, b, size_t(row)) == 0);
+  }
+  // and the episode goes on from there
+  env->step(actions.data());
+  CHECK(step_count[2] == 1);
+  CHECK(position[4] == 0.2f);
+}
+
+TEST_CASE("set_state refuses a bad row naming it, and writes nothing", "[env][hardening][state]") {
+  auto env = make_batch_env(two_map_config());
+  const auto before = all_bytes(*env);
+  struct Case {
+    std::vector<int32_t> envs;
+    std::vector<float> x, g;
+    std::vector<int32_t> ids;
+    std::string message;
+  };
+  const float nan = std::nanf("");
+  const std::vector<Case> cases = {
+      {{0, -1}, {0.2f, 0.2f, 0.3f, 0.3f}, {0.5f, 0.5f, 0.6f, 0.6f}, {0, 0},
+       "set_state: env_indices[1] = -1 is not an environment (must be in [0, 4))"},
+      {{4}, {0.2f, 0.2f}, {0.5f, 0.5f}, {0}, "env_indices[0] = 4 is not an environment"},
+      {{1, 3, 1}, {0.2f, 0.2f, 0.3f, 0.3f, 0.4f, 0.4f}, {0.5f, 0.5f, 0.6f, 0.6f, 0.7f, 0.7f}, {0, 1, 0},
+       "env_indices[2] = 1 repeats env_indices[0]"},
+      {{0, 1}, {0.2f, 0.2f, nan, 0.3f}, {0.5f, 0.5f, 0.6f, 0.6f}, {0, 0}, "positions[1] = (nan, 0.3) is not finite"},
+      {{0}, {0.2f, 0.2f}, {0.5f, INFINITY}, {0}, "goals[0] = (0.5, inf) is not finite"},
+      {{0}, {1.5f, 0.2f}, {0.5f, 0.5f}, {0}, "positions[0] = (1.5, 0.2) is outside D = [0,1]^2 or in or on an obstacle of map 0"},
+      {{0}, {0.92f, 0.93f}, {0.5f, 0.5f}, {1}, "positions[0] = (0.92, 0.93) is outside D = [0,1]^2 or in or on an obstacle of map 1"},
+      {{0}, {0.5f, 0.5f}, {0.9f, 0.92f}, {0}, "goals[0] = (0.9, 0.92) is outside D"},  // on the obstacle's edge
+      {{0}, {0.5f, 0.5f}, {0.5f, 0.5f}, {0}, "row 0: the goal (0.5, 0.5) equals the position"},
+      {{0, 2}, {0.2f, 0.2f, 0.3f, 0.3f}, {0.5f, 0.5f, 0.6f, 0.6f}, {0, 7},
+       "map_ids[1] = 7 is not one of the 2 maps the pool holds now"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.message);
+    CHECK_THROWS_WITH(env->set_state(c.envs.data(), c.x.data(), c.g.data(), c.ids.data(), int64_t(c.envs.size())),
+                      Catch::Contains(c.message));
+    CHECK(all_bytes(*env) == before);
+  }
+  CHECK_THROWS_WITH(env->set_state(nullptr, nullptr, nullptr, nullptr, 1), Catch::Contains("null pointer"));
+  CHECK_THROWS_WITH(env->set_state(nullptr, nullptr, nullptr, nullptr, -1), Catch::Contains("n = -1 must be >= 0"));
+  CHECK_NOTHROW(env->set_state(nullptr, nullptr, nullptr, nullptr, 0));
+  CHECK(all_bytes(*env) == before);
+}
+
+TEST_CASE("set_state takes only maps resident in an unbounded pool", "[env][hardening][state]") {
+  EnvConfig c;
+  c.num_envs = 2;
+  c.regime = Regime::unbounded;
+  c.pool_size = 3;
+  c.budget = Budget{6, 10};
+  c.obs = ObsKind::none;
+  auto env = make_batch_env(c);
+  const auto* map_id = static_cast<const int32_t*>(env->buffer("state/map_id").data);
+  const int32_t resident = map_id[0];  // stream maps 0, 1, 2 fill the pool
+  const std::vector<int32_t> envs = {1};
+  const std::vector<float> x = {0.01f, 0.01f}, g = {0.02f, 0.01f};
+  for (int32_t id : {3, 1000, -1}) {
+    const std::vector<int32_t> ids = {id};
+    CHECK_THROWS_WITH(env->set_state(envs.data(), x.data(), g.data(), ids.data(), 1),
+                      Catch::Contains("map_ids[0] = " + std::to_string(id) + " is not one of the 3 maps the pool holds now"));
+  }
+  // a resident map takes points of its free space
+  const StoredMap stored = env->map_store().find(resident);
+  REQUIRE(stored.map);
+  const std::vector<Triangle>& free = stored.map->free_triangles;
+  REQUIRE(free.size() >= 2);
+  auto centroid = [](const Triangle& t) { return Vec2{(t.a.x + t.b.x + t.c.x) / 3, (t.a.y + t.b.y + t.c.y) / 3}; };
+  const Vec2 p = centroid(free.front()), q = centroid(free.back());
+  const std::vector<float> fx = {p.x, p.y}, fg = {q.x, q.y};
+  const std::vector<int32_t> ids = {resident};
+  env->set_state(envs.data(), fx.data(), fg.data(), ids.data(), 1);
+  CHECK(map_id[1] == resident);
+  // and refuses the centroid of one of its obstacle triangles
+  REQUIRE(!stored.map->triangles.empty());
+  const Vec2 o = centroid(stored.map->triangles.front());
+  const std::vector<float> ox = {o.x, o.y};
+  CHECK_THROWS_WITH(env->set_state(envs.data(), ox.data(), fg.data(), ids.data(), 1),
+                    Catch::Contains("in or on an obstacle of map " + std::to_string(resident)));
 }

@@ -256,6 +256,34 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         """Counters since the last reset, fresh-map fraction and maps per second."""
         return self._live().stats()
 
+    def set_state(self, env_indices: Any, position: Any, goal: Any, map_id: Any) -> None:
+        """Places environments in given states, the validated way to change
+        state (the ``state/`` buffers are the environment's own): environment
+        ``env_indices[i]`` gets ``position[i]``, ``goal[i]`` ([N, 2] world
+        units) and the map ``map_id[i]`` (one the pool holds now, as
+        ``state/map_id`` names it), with step count 0; the observation buffers
+        are recomputed in place. Array-likes, NumPy arrays or tensors (copied to
+        the host). A bad index, point or map raises hexnav.Error naming the row
+        and value, and nothing is written."""
+        def host(x: Any, name: str, integer: bool, pairs: bool) -> np.ndarray:
+            if hasattr(x, "detach"):
+                x = x.detach().cpu().numpy()
+            a = np.asarray(x)
+            if a.ndim != (2 if pairs else 1) or (pairs and a.shape[1] != 2):
+                raise Error(f"set_state: {name} must have shape {'[N, 2]' if pairs else '[N]'}, got {list(a.shape)}")
+            if integer:
+                if a.size and a.dtype.kind not in "iu":
+                    raise Error(f"set_state: {name} must hold integers, got {a.dtype}")
+                if a.size and (a.min() < np.iinfo(np.int32).min or a.max() > np.iinfo(np.int32).max):
+                    raise Error(f"set_state: {name} = {a.min() if a.min() < 0 else a.max()} is outside int32")
+                return np.ascontiguousarray(a, dtype=np.int32)
+            if a.size and a.dtype.kind not in "iuf":
+                raise Error(f"set_state: {name} must hold numbers, got {a.dtype}")
+            return np.ascontiguousarray(a, dtype=np.float32)
+
+        self._live().set_state(host(env_indices, "env_indices", True, False), host(position, "position", False, True),
+                               host(goal, "goal", False, True), host(map_id, "map_id", True, False))
+
     # ------------------------------------------------------------ internals
 
     def _live(self) -> _BatchEnv:

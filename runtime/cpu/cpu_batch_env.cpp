@@ -180,6 +180,20 @@ class CpuBatchEnv final : public BatchEnv {
 
   MapStore& map_store() override { return *m_store; }
 
+  void set_state(const int32_t* env_indices, const float* positions, const float* goals, const int32_t* map_ids,
+                 int64_t n) override {
+    const StatePlacement p = check_set_state(m_config.num_envs, m_pool, env_indices, positions, goals, map_ids, n);
+    for (size_t i = 0; i < p.env.size(); ++i) {
+      const int32_t e = p.env[i];
+      m_s.position[e] = p.position[i];
+      m_s.goal[e] = p.goal[i];
+      m_s.map_slot[e] = p.slot[i];
+      m_s.map_id[e] = p.map_id[i];
+      m_s.step_count[e] = 0;
+    }
+    if (n > 0 && m_config.obs != ObsKind::none && m_config.observe_on_step) observe();
+  }
+
   EnvState save_state() override {
     EnvState st;
     st.seed = m_seed;

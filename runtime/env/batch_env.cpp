@@ -1,8 +1,12 @@
 #include "env/batch_env.h"
 
+#include <cmath>
 #include <cstring>
+#include <sstream>
+#include <unordered_map>
 
 #include "core/error.h"
+#include "env/map_view.h"
 #include "obs/features.h"
 
 namespace hexnav {
@@ -25,6 +29,61 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.no_sight_probability = c.reset.no_sight_probability;
   sp.seed = seed;
   return sp;
+}
+
+StatePlacement check_set_state(int32_t B, const MapPool& pool, const int32_t* env_indices, const float* positions,
+                               const float* goals, const int32_t* map_ids, int64_t n) {
+  if (n < 0) throw Error("set_state: n = " + std::to_string(n) + " must be >= 0");
+  if (n > 0 && (!env_indices || !positions || !goals || !map_ids)) throw Error("set_state: an input is a null pointer");
+  std::unordered_map<int32_t, int32_t> slot_of_id;  // the pool's maps
+  for (int32_t slot = pool.size() - 1; slot >= 0; --slot) slot_of_id[pool.map_id(slot)] = slot;
+  std::vector<int64_t> row_of_env(size_t(B), -1);
+  StatePlacement p;
+  for (int64_t i = 0; i < n; ++i) {
+    const int32_t e = env_indices[i], id = map_ids[i];
+    const Vec2 x{positions[2 * i], positions[2 * i + 1]}, g{goals[2 * i], goals[2 * i + 1]};
+    std::ostringstream msg;
+    msg << "set_state: ";
+    auto point = [](Vec2 v) {
+      std::ostringstream s;
+      s << "(" << v.x << ", " << v.y << ")";
+      return s.str();
+    };
+    const auto slot = slot_of_id.find(id);
+    if (e < 0 || e >= B) {
+      msg << "env_indices[" << i << "] = " << e << " is not an environment (must be in [0, " << B << "))";
+    } else if (row_of_env[size_t(e)] >= 0) {
+      msg << "env_indices[" << i << "] = " << e << " repeats env_indices[" << row_of_env[size_t(e)] << "]";
+    } else if (!(std::isfinite(x.x) && std::isfinite(x.y))) {
+      msg << "positions[" << i << "] = " << point(x) << " is not finite";
+    } else if (!(std::isfinite(g.x) && std::isfinite(g.y))) {
+      msg << "goals[" << i << "] = " << point(g) << " is not finite";
+    } else if (slot == slot_of_id.end()) {
+      msg << "map_ids[" << i << "] = " << id << " is not one of the " << pool.size()
+          << " maps the pool holds now (unknown, or not resident: state/map_id lists maps in use)";
+    } else if (x == g) {
+      msg << "row " << i << ": the goal " << point(g) << " equals the position, which has no ego frame";
+    } else {
+      const MapView view = view_of(pool.map(slot->second));
+      // clearance 0: inside the closed square D and in no closed obstacle triangle
+      if (!has_clearance(view, x, 0.0f)) {
+        msg << "positions[" << i << "] = " << point(x) << " is outside D = [0,1]^2 or in or on an obstacle of map "
+            << id;
+      } else if (!has_clearance(view, g, 0.0f)) {
+        msg << "goals[" << i << "] = " << point(g) << " is outside D = [0,1]^2 or in or on an obstacle of map " << id;
+      } else {
+        row_of_env[size_t(e)] = i;
+        p.env.push_back(e);
+        p.slot.push_back(slot->second);
+        p.map_id.push_back(id);
+        p.position.push_back(x);
+        p.goal.push_back(g);
+        continue;
+      }
+    }
+    throw Error(msg.str());
+  }
+  return p;
 }
 
 EnvStats stats_from_totals(const int64_t* t) {

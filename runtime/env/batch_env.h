@@ -115,6 +115,24 @@ class BatchEnv {
   // capture, which cannot allocate).
   virtual void reserve_states(int64_t n) = 0;
 
+  // Places environments in given states: the validated way to change state
+  // (NumPy views of the state buffers are read-only; written anyway, through
+  // a LibTorch tensor, the next step or observe refuses them). Environment
+  // env_indices[i] gets position positions[i], goal goals[i] and the map
+  // map_ids[i] (the global id of a map the pool holds now, as state/map_id
+  // names it), with step count 0; its episode and difficulty are kept and
+  // the step outputs are left as the last step wrote them. Inputs, in host
+  // memory on both backends: env_indices [n] int32, positions and goals
+  // [n, 2] float32 world units, map_ids [n] int32. Throws hexnav::Error
+  // naming the row and value, writing nothing, where an index is outside
+  // [0, B) or repeated, a position or goal is not finite, outside D or in
+  // or on an obstacle of its map, a goal equals its position, or a map id is
+  // not one the pool holds. The observation is then recomputed (unless obs
+  // is none or observe_on_step is off). n = 0 does nothing. CUDA: waits for
+  // the stream; not capturable.
+  virtual void set_state(const int32_t* env_indices, const float* positions, const float* goals,
+                         const int32_t* map_ids, int64_t n) = 0;
+
   // The environment's state (after synchronising), and back: the
   // observation is recomputed after a restore. restore_state throws
   // hexnav::Error, changing nothing, for a state of another configuration.
@@ -152,6 +170,18 @@ std::vector<BufferView> observation_layout(const EnvConfig& config, int64_t rows
 // throws hexnav::Error naming the first buffer that is not.
 void check_state_observation_outputs(const EnvConfig& config, int64_t n, const std::vector<BufferView>& out,
                                      DeviceKind device);
+
+// set_state's inputs, checked against the pool (check_set_state): row i
+// places environment env[i] at position[i] with goal[i] on pool slot slot[i]
+// (map id map_id[i]).
+struct StatePlacement {
+  std::vector<int32_t> env, slot, map_id;
+  std::vector<Vec2> position, goal;
+};
+// Validates set_state's inputs for an environment of B environments on
+// `pool` (both backends), throwing hexnav::Error as set_state documents.
+StatePlacement check_set_state(int32_t B, const MapPool& pool, const int32_t* env_indices, const float* positions,
+                               const float* goals, const int32_t* map_ids, int64_t n);
 
 // The step constants of a configuration and seed, as both backends pass
 // them to the shared step code (clearance = alpha / 4).
