@@ -594,3 +594,60 @@ def test_map_files_that_are_not_utf8_or_repeat_a_key_raise_hexnav_error(tmp_path
 def test_observe_rejects_points_that_are_not_finite_or_outside_d(forest, agent, goal, message):
     with pytest.raises(hexnav.Error, match=message):
         hexnav.observe(forest, agent, goal, M=6, K_cell=8)
+
+
+def _open_map():
+    return hexnav.make_map([[[0.9, 0.9], [0.95, 0.9], [0.95, 0.95], [0.9, 0.95]]])
+
+
+def test_set_state_places_environments_and_recomputes_the_observation():
+    m = _open_map()
+    env = hexnav._BatchEnv(num_envs=4, device="cpu", maps=[m, m], M=6, K_cell=8, seed=1)
+    env.step(np.zeros((4, 2), np.float32))
+    env.set_state(np.array([2, 0], np.int32), np.array([[0.2, 0.3], [0.6, 0.5]], np.float32),
+                  np.array([[0.7, 0.8], [0.1, 0.1]], np.float32), np.array([1, 0], np.int32))
+    b = env.buffers()
+    np.testing.assert_array_equal(b["state/position"][[2, 0]], np.array([[0.2, 0.3], [0.6, 0.5]], np.float32))
+    np.testing.assert_array_equal(b["state/goal"][[2, 0]], np.array([[0.7, 0.8], [0.1, 0.1]], np.float32))
+    np.testing.assert_array_equal(b["state/map_id"][[2, 0]], [1, 0])
+    np.testing.assert_array_equal(b["state/step_count"][[2, 0]], [0, 0])
+    assert b["state/step_count"][1] == 1
+    expected = env.observe_states(np.array([1], np.int32), np.array([[0.2, 0.3]], np.float32),
+                                  np.array([[0.7, 0.8]], np.float32))
+    for name, a in expected.items():
+        np.testing.assert_array_equal(b["obs/" + name][2], a[0], err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        (([5], [[0.2, 0.2]], [[0.5, 0.5]], [0]), r"env_indices\[0\] = 5 is not an environment"),
+        (([1, 1], [[0.2, 0.2], [0.3, 0.3]], [[0.5, 0.5], [0.6, 0.6]], [0, 0]), r"env_indices\[1\] = 1 repeats"),
+        (([0], [[np.nan, 0.2]], [[0.5, 0.5]], [0]), r"positions\[0\] = \(nan, 0.2\) is not finite"),
+        (([0], [[0.92, 0.93]], [[0.5, 0.5]], [1]), r"positions\[0\] = \(0.92, 0.93\) is outside D .* in or on an obstacle of map 1"),
+        (([0], [[0.5, 0.5]], [[2.0, 0.5]], [0]), r"goals\[0\] = \(2, 0.5\) is outside D"),
+        (([0], [[0.5, 0.5]], [[0.5, 0.5]], [0]), r"row 0: the goal \(0.5, 0.5\) equals the position"),
+        (([0, 1], [[0.2, 0.2], [0.3, 0.3]], [[0.5, 0.5], [0.6, 0.6]], [0, 9]), r"map_ids\[1\] = 9 is not one of the 2 maps"),
+    ],
+)
+def test_set_state_refuses_a_bad_row_and_writes_nothing(rows, message):
+    m = _open_map()
+    env = hexnav._BatchEnv(num_envs=4, device="cpu", maps=[m, m], M=6, K_cell=8)
+    before = {k: v.copy() for k, v in env.buffers().items()}
+    e, x, g, ids = rows
+    with pytest.raises(hexnav.Error, match="set_state: " + message):
+        env.set_state(np.array(e, np.int32), np.array(x, np.float32), np.array(g, np.float32), np.array(ids, np.int32))
+    for k, v in env.buffers().items():
+        np.testing.assert_array_equal(v, before[k], err_msg=k)
+
+
+def test_set_state_checks_its_arrays():
+    m = _open_map()
+    env = hexnav._BatchEnv(num_envs=2, device="cpu", maps=[m], M=6, K_cell=8)
+    x = np.array([[0.2, 0.2]], np.float32)
+    with pytest.raises(hexnav.Error, match=r"env_indices must be a int32 \[N\]"):
+        env.set_state(np.array([0], np.int64), x, x + 0.1, np.array([0], np.int32))
+    with pytest.raises(hexnav.Error, match=r"goals must be a float32 \[1, 2\]"):
+        env.set_state(np.array([0], np.int32), x, np.zeros((2, 2), np.float32), np.array([0], np.int32))
+    with pytest.raises(hexnav.Error, match=r"positions must be a float32 \[1, 2\] .*\(strided\)"):
+        env.set_state(np.array([0], np.int32), np.zeros((1, 4), np.float32)[:, ::2], x, np.array([0], np.int32))

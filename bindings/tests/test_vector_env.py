@@ -323,3 +323,19 @@ def test_reset_accepts_numpy_and_large_integer_seeds():
     env = make(2, regime="bounded")
     env.reset(seed=np.uint64(2**63))
     env.reset(seed=7)
+
+
+def test_vector_env_set_state_takes_array_likes_and_refuses_what_it_cannot_convert_exactly():
+    m = hexnav.make_map([[[0.9, 0.9], [0.95, 0.9], [0.95, 0.95], [0.9, 0.95]]])
+    env = hexnav.VectorEnv(2, device="cpu", maps=[m], M=6, K_cell=8)
+    obs, _ = env.reset(seed=1)
+    env.set_state([1], [[0.25, 0.5]], [[0.75, 0.5]], [0])
+    assert env.batch_env.buffers()["state/position"][1].tolist() == [0.25, 0.5]
+    assert obs["nav"][1].tolist() == env.batch_env.buffers()["obs/nav"][1].tolist()  # recomputed in place
+    with pytest.raises(hexnav.Error, match="env_indices must hold integers"):
+        env.set_state([1.5], [[0.25, 0.5]], [[0.75, 0.5]], [0])
+    with pytest.raises(hexnav.Error, match=r"position must have shape \[N, 2\]"):
+        env.set_state([1], [0.25, 0.5], [[0.75, 0.5]], [0])
+    with pytest.raises(hexnav.Error, match="map_id = 4294967296 is outside int32"):
+        env.set_state([1], [[0.25, 0.5]], [[0.75, 0.5]], [2**32])
+    env.close()
