@@ -1,6 +1,9 @@
 # Catch2 tests: one executable, files tests/test_<layer>_<thing>.cpp.
 file(GLOB hexnav_test_sources CONFIGURE_DEPENDS test_*.cpp)
-add_executable(hexnav_tests main.cpp ${hexnav_test_sources})
+# fuzz/env_config_target.cpp: the configuration fuzz target, whose corpus
+# and a short random run are a test (test_env_config_fuzz.cpp)
+add_executable(hexnav_tests main.cpp ${hexnav_test_sources} fuzz/env_config_target.cpp)
+target_include_directories(hexnav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hexnav_tests PRIVATE hexnav_flags hexnav_maps GEOS::geos_c Catch2::Catch2
                       nlohmann_json::nlohmann_json)
 target_link_libraries(hexnav_tests PRIVATE hexnav_cpu)

@@ -21,3 +21,16 @@ target_link_options(hexnav_flags INTERFACE -fsanitize=address,undefined)
 add_executable(fuzz_map_loader fuzz_map_loader.cpp)
 target_link_libraries(fuzz_map_loader PRIVATE hexnav_flags hexnav_maps)
 target_link_options(fuzz_map_loader PRIVATE -fsanitize=fuzzer)
+
+# The configuration (env_config_target.h): settings within and beyond their
+# bounds through validate_config, and the small valid ones built and stepped.
+add_executable(fuzz_env_config fuzz_env_config.cpp env_config_target.cpp)
+target_link_libraries(fuzz_env_config PRIVATE hexnav_flags hexnav_runtime)
+target_link_options(fuzz_env_config PRIVATE -fsanitize=fuzzer)
+# a short run on the corpus (seconds), in a copy so the corpus stays as committed
+add_test(NAME "fuzz_env_config runs 20 s on its corpus without a finding"
+         COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+                 sh -c "rm -rf env_config_run && cp -r ${CMAKE_CURRENT_SOURCE_DIR}/env_config_corpus env_config_run && \
+                        $<TARGET_FILE:fuzz_env_config> -max_total_time=20 -timeout=10 -malloc_limit_mb=1024 \
+                        -rss_limit_mb=3072 env_config_run"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
