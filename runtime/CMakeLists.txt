@@ -30,12 +30,14 @@ target_link_libraries(hexnav_cpu PUBLIC hexnav_env hexnav_obs PRIVATE hexnav_fla
 # lets GCC if-convert the SoA loops (hex rounding, clamps, markers) and
 # -fno-math-errno makes sqrtf one instruction, so they vectorise; neither
 # changes a rounded value (perf/VECTORIZATION.md). -fvect-cost-model=dynamic:
-# vectorise at RelWithDebInfo's -O2 too.
+# vectorise at RelWithDebInfo's -O2 too (GCC's flag; clang, which builds the
+# fuzzers, has its own cost model).
 file(GLOB hexnav_obs_sources CONFIGURE_DEPENDS obs/*.cpp)
 add_library(hexnav_obs STATIC ${hexnav_obs_sources})
 target_link_libraries(hexnav_obs PUBLIC hexnav_maps PRIVATE hexnav_flags)
 target_compile_options(hexnav_obs PRIVATE
-  $<$<COMPILE_LANGUAGE:CXX>:-fno-trapping-math -fno-math-errno -ftree-vectorize -fvect-cost-model=dynamic>)
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-trapping-math -fno-math-errno -ftree-vectorize>
+  $<$<AND:$<COMPILE_LANGUAGE:CXX>,$<CXX_COMPILER_ID:GNU>>:-fvect-cost-model=dynamic>)
 
 # env: the batch-environment interface, configuration and the map pool.
 find_package(OpenMP REQUIRED)

@@ -137,7 +137,7 @@ struct ByteReader {
     const uint64_t n = get<uint64_t>();
     if (n > (in.size() - at) / sizeof(T)) need(size_t(-1));
     std::vector<T> v(static_cast<size_t>(n));
-    std::memcpy(v.data(), in.data() + at, size_t(n) * sizeof(T));
+    if (n) std::memcpy(v.data(), in.data() + at, size_t(n) * sizeof(T));  // an empty vector's data() may be null
     at += size_t(n) * sizeof(T);
     return v;
   }
