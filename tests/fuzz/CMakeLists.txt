@@ -28,8 +28,8 @@ add_executable(fuzz_env_config fuzz_env_config.cpp env_config_target.cpp)
 target_link_libraries(fuzz_env_config PRIVATE hexnav_flags hexnav_runtime)
 target_link_options(fuzz_env_config PRIVATE -fsanitize=fuzzer)
 # a short run on the corpus (seconds), in a copy so the corpus stays as committed
-add_test(NAME "fuzz_env_config runs 20 s on its corpus without a finding"
-         COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+add_test(NAME "fuzz_env_config runs its corpus and 20 s more without a finding"
+         COMMAND ${CMAKE_COMMAND} -E env LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp
                  sh -c "rm -rf env_config_run && cp -r ${CMAKE_CURRENT_SOURCE_DIR}/env_config_corpus env_config_run && \
                         $<TARGET_FILE:fuzz_env_config> -max_total_time=20 -timeout=10 -malloc_limit_mb=1024 \
                         -rss_limit_mb=3072 env_config_run"

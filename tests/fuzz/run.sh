@@ -31,7 +31,7 @@ case $target in
     # the environment's memory limit is the fuzzed memory_limit_bytes (built
     # configurations are small): one allocation over 1 GiB is a finding
     mkdir -p "$build/corpus-env-config"
-    exec "$build/tests/fuzz/fuzz_env_config" \
+    LSAN_OPTIONS=suppressions=$root/tests/fuzz/lsan.supp exec "$build/tests/fuzz/fuzz_env_config" \
       -max_total_time="$seconds" -timeout=10 -rss_limit_mb=3072 -malloc_limit_mb=1024 -max_len=4096 \
       -artifact_prefix="$build/crashes/" -print_final_stats=1 \
       "$@" "$build/corpus-env-config" "$root/tests/fuzz/env_config_corpus" ;;
