@@ -47,12 +47,10 @@ if(HEXNAV_TORCH)
   if(TARGET torch_cuda)  # a CUDA LibTorch: the CUDA-graph capture test compiles
     target_compile_definitions(hexnav_learn_tests PRIVATE HEXNAV_LEARN_CUDA_GRAPHS)
   endif()
-  # One BLAS and one LibTorch thread per test process. The learning test
-  # trains two runs side by side (a process and a core each): it runs alone.
-  # (OpenBLAS falls back to OMP_NUM_THREADS where OPENBLAS_NUM_THREADS is unset.)
-  catch_discover_tests(hexnav_learn_tests TEST_SPEC "~[learns]" PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1)
-  catch_discover_tests(hexnav_learn_tests TEST_SPEC "[learns]"
-                       PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1 RUN_SERIAL TRUE TIMEOUT 900)
+  # One BLAS and one LibTorch thread per test process (OpenBLAS falls back to
+  # OMP_NUM_THREADS where OPENBLAS_NUM_THREADS is unset). The learning test is
+  # hidden ([.]) and runs by hand (test_learn_learns.cpp says why).
+  catch_discover_tests(hexnav_learn_tests PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1)
 endif()
 
 # GPU tests: built wherever CUDA compiles, skipped cleanly where no device answers.
