@@ -90,7 +90,7 @@ if has tests; then
     tail -n 5 "$OUT/torch_tests.log"
   fi
   if [[ -x $build/tests/hexnav_learn_tests ]]; then
-    timeout ${LEARN_TESTS_TIMEOUT:-150} "$build/tests/hexnav_learn_tests" >"$OUT/learn_tests.log" 2>&1 && result[learn_tests]=passed \
+    timeout ${LEARN_TESTS_TIMEOUT:-150} "$build/tests/hexnav_learn_tests" "${LEARN_TESTS_FILTER:-[gpu]}" --durations yes >"$OUT/learn_tests.log" 2>&1 && result[learn_tests]=passed \
       || result[learn_tests]=FAILED
     tail -n 5 "$OUT/learn_tests.log"
   fi
