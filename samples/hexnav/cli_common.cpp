@@ -1,6 +1,7 @@
 #include "cli_common.h"
 
 #include <iostream>
+#include <sstream>
 #include <string>
 
 #include "core/error.h"
@@ -62,6 +63,15 @@ std::string command_path(const CLI::App& app) {
 }
 
 }  // namespace
+
+std::vector<std::string> split_commas(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
 
 int report_parse_error(CLI::App& app, const CLI::ParseError& error) {
   if (error.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) {

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace hexnav::cli {
 
@@ -28,5 +29,8 @@ CLI::Validator generator_validator(bool allow_all);
 // returns the exit code: 0 for --help and --version, 2 for usage errors,
 // which name the command whose --help explains its usage.
 int report_parse_error(CLI::App& app, const CLI::ParseError& error);
+
+// "a,b,,c" -> {"a", "b", "c"} (empty items dropped), for list options.
+std::vector<std::string> split_commas(const std::string& s);
 
 }  // namespace hexnav::cli

@@ -30,15 +30,6 @@ namespace hexnav::cli {
 namespace fs = std::filesystem;
 namespace {
 
-std::vector<std::string> split_commas(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string item; std::getline(in, item, ',');) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 std::vector<int32_t> parse_sizes(const std::string& text, const char* flag) {
   std::vector<int32_t> out;
   for (const std::string& item : split_commas(text)) {

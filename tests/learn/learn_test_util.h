@@ -20,6 +20,10 @@
 
 #include <dlfcn.h>
 
+#include <fstream>
+#include <sstream>
+#include <string>
+
 namespace hexnav::learn::test {
 
 // Seeds LibTorch's default generator and uses one intra-op thread, so every
@@ -70,6 +74,29 @@ inline ObsBatch empty_obs(EncoderKind kind, const ModelConfig& c, int64_t N) {
 
 inline double max_abs_diff(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
+}
+
+// The whole text of a file ("" where it cannot be read).
+inline std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// A run's metrics.csv without its timing columns (wall seconds, env-steps/s,
+// updates/s): what two runs of the same settings must share bit for bit.
+inline std::string metrics_without_timing(const std::string& run) {
+  std::stringstream in(read_text(run + "/metrics.csv")), out;
+  for (std::string line; std::getline(in, line);) {
+    std::stringstream cells(line);
+    int column = 0;
+    for (std::string cell; std::getline(cells, cell, ','); ++column) {
+      if (column < 1 || column > 3) out << cell << ",";
+    }
+    out << "\n";
+  }
+  return out.str();
 }
 
 }  // namespace hexnav::learn::test

@@ -44,6 +44,9 @@ using namespace hexnav;
 using namespace hexnav::learn;
 namespace fs = std::filesystem;
 
+using hexnav::learn::test::metrics_without_timing;
+using hexnav::learn::test::read_text;
+
 namespace {
 
 std::string env_or(const char* name, const std::string& fallback) {
@@ -68,12 +71,6 @@ std::string fresh_dir(const std::string& name) {
   return p.string();
 }
 
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // A port nothing listens on now (the kernel's choice for port 0).
 int free_port() {
@@ -465,18 +462,6 @@ std::vector<std::string> train_args(const std::string& config) {
   return {HEXNAV_CLI, "train", "--config", config, "--dist-backend", test_backend(), "--dist-timeout", "20"};
 }
 
-std::string metrics_without_timing(const std::string& run) {
-  std::stringstream in(read_text(run + "/metrics.csv")), out;
-  for (std::string line; std::getline(in, line);) {
-    std::stringstream cells(line);
-    int column = 0;
-    for (std::string cell; std::getline(cells, cell, ','); ++column) {
-      if (column < 1 || column > 3) out << cell << ",";
-    }
-    out << "\n";
-  }
-  return out.str();
-}
 
 // The checkpoint's parts without their clocks (the trainer part holds wall times).
 std::map<std::string, std::vector<uint8_t>> comparable_parts(const std::string& checkpoint) {

@@ -21,6 +21,9 @@ using namespace hexnav;
 using namespace hexnav::learn;
 namespace fs = std::filesystem;
 
+using hexnav::learn::test::metrics_without_timing;
+using hexnav::learn::test::read_text;
+
 namespace {
 
 std::string fresh_dir(const std::string& name) {
@@ -53,26 +56,7 @@ TrainConfig tiny(const std::string& out) {
   return c;
 }
 
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
-// metrics.csv without its timing columns (wall seconds, env-steps/s, updates/s).
-std::string metrics_without_timing(const std::string& run) {
-  std::stringstream in(read_text(run + "/metrics.csv")), out;
-  for (std::string line; std::getline(in, line);) {
-    std::stringstream cells(line);
-    int column = 0;
-    for (std::string cell; std::getline(cells, cell, ','); ++column) {
-      if (column < 1 || column > 3) out << cell << ",";
-    }
-    out << "\n";
-  }
-  return out.str();
-}
 
 // Every parameter and optimiser moment of an agent checkpoint blob, by name.
 std::vector<std::pair<std::string, torch::Tensor>> agent_tensors(const std::vector<uint8_t>& blob) {
