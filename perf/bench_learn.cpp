@@ -141,7 +141,9 @@ int main(int argc, char** argv) {
       at::globalContext().setAllowTF32CuDNN(false);
     }
     nlohmann::json rows = nlohmann::json::array();
-    std::printf("%-12s %9s %9s %11s %11s %8s", "encoder", "actor", "critic", "act@1 ms", "act@B ms", "step@B");
+    // deploy@N: one env step (which builds the next observation) plus the
+    // actor's forward for N environments; fwd@B: the forward alone.
+    std::printf("%-12s %9s %9s %11s %11s %11s", "encoder", "actor", "critic", "deploy@1 ms", "fwd@B ms", "deploy@B ms");
     for (int64_t b : batches) std::printf("  upd@%-5lld eager/graph ms", (long long)b);
     std::printf("\n");
     std::stringstream names(encoders);
@@ -166,7 +168,7 @@ int main(int argc, char** argv) {
         row[B == 1 ? "step_act_ms_b1" : "step_act_ms_bB"] = step_act * 1e3;
         if (B != 1) row["deploy_envs"] = B;
       }
-      std::printf("%-12s %9lld %9lld %11.3f %11.3f %8.3f", name.c_str(), (long long)params.actor_total,
+      std::printf("%-12s %9lld %9lld %11.3f %11.3f %11.3f", name.c_str(), (long long)params.actor_total,
                   (long long)params.critic_total, row["step_act_ms_b1"].get<double>(), row["act_ms_bB"].get<double>(),
                   row["step_act_ms_bB"].get<double>());
       nlohmann::json updates = nlohmann::json::array();
