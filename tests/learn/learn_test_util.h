@@ -14,6 +14,7 @@
 #include "learn/model_config.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
+#include "learn/trainer.h"
 
 #undef CHECK
 #include <catch2/catch.hpp>
@@ -74,6 +75,32 @@ inline ObsBatch empty_obs(EncoderKind kind, const ModelConfig& c, int64_t N) {
 
 inline double max_abs_diff(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
+}
+
+// A tiny run on the CPU: small networks, simple maps in the unbounded
+// regime, 480 steps of 8 environments, 40 updates, checkpoints every 160
+// steps. Tests change what they need.
+inline TrainConfig tiny_run(const std::string& out) {
+  TrainConfig c = small_train_config(TrainConfig{});
+  c.device = "cpu";
+  c.envs = 8;
+  c.regime = "unbounded";
+  c.pool_size = 16;
+  c.refresh_steps = 8;
+  c.budget = "simple";
+  c.t_max = 40;
+  c.steps = 480;
+  c.discount_steps = 480;
+  c.warmup = 160;
+  c.replay = 320;
+  c.batch = 16;
+  c.updates_per_transition = 0.125;
+  c.log_every = 80;
+  c.checkpoint_every = 160;
+  c.num_threads = 1;
+  c.progress = false;
+  c.out = out;
+  return c;
 }
 
 // The whole text of a file ("" where it cannot be read).

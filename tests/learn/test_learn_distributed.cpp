@@ -435,25 +435,9 @@ namespace {
 // A tiny run for `world` ranks (the trainer test's `tiny`, its envs and
 // batch multiples of the world size).
 std::string tiny_config(const std::string& path, const std::string& out, int64_t steps) {
-  TrainConfig c = small_train_config(TrainConfig{});
+  TrainConfig c = hexnav::learn::test::tiny_run(out);
   c.device = test_device();
-  c.envs = 8;
-  c.regime = "unbounded";
-  c.pool_size = 16;
-  c.refresh_steps = 8;
-  c.budget = "simple";
-  c.t_max = 40;
   c.steps = steps;
-  c.discount_steps = 480;
-  c.warmup = 160;
-  c.replay = 320;
-  c.batch = 16;
-  c.updates_per_transition = 0.125;
-  c.log_every = 80;
-  c.checkpoint_every = 160;
-  c.num_threads = 1;
-  c.progress = false;
-  c.out = out;
   std::ofstream(path) << train_config_json(c);
   return path;
 }

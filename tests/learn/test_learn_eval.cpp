@@ -35,24 +35,11 @@ std::string fresh_dir(const std::string& name) {
 }
 
 TrainConfig tiny(const std::string& out, EncoderKind encoder) {
-  TrainConfig c = small_train_config(TrainConfig{});
+  TrainConfig c = hexnav::learn::test::tiny_run(out);
   c.encoder = encoder;
-  c.device = "cpu";
-  c.envs = 8;
-  c.pool_size = 16;
-  c.refresh_steps = 8;
-  c.budget = "simple";
-  c.t_max = 40;
   c.steps = 240;
-  c.warmup = 160;
-  c.replay = 320;
-  c.batch = 16;
-  c.updates_per_transition = 0.125;
-  c.log_every = 80;
+  c.discount_steps = small_train_config(TrainConfig{}).discount_steps;
   c.checkpoint_every = 240;
-  c.num_threads = 1;
-  c.progress = false;
-  c.out = out;
   return c;
 }
 

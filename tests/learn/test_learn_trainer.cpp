@@ -32,29 +32,7 @@ std::string fresh_dir(const std::string& name) {
   return p.string();
 }
 
-// A tiny run: small networks, a few simple maps, few updates.
-TrainConfig tiny(const std::string& out) {
-  TrainConfig c = small_train_config(TrainConfig{});
-  c.device = "cpu";
-  c.envs = 8;
-  c.regime = "unbounded";
-  c.pool_size = 16;
-  c.refresh_steps = 8;
-  c.budget = "simple";
-  c.t_max = 40;
-  c.steps = 480;
-  c.discount_steps = 480;
-  c.warmup = 160;
-  c.replay = 320;
-  c.batch = 16;
-  c.updates_per_transition = 0.125;
-  c.log_every = 80;
-  c.checkpoint_every = 160;
-  c.num_threads = 1;
-  c.progress = false;
-  c.out = out;
-  return c;
-}
+TrainConfig tiny(const std::string& out) { return hexnav::learn::test::tiny_run(out); }
 
 
 
