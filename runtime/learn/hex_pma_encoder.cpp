@@ -6,6 +6,7 @@
 #include "learn/attention.h"
 #include "learn/encoder.h"
 #include "learn/mlp.h"
+#include "learn/packing.h"
 
 namespace hexnav::learn {
 
@@ -32,8 +33,23 @@ class HexPmaEncoder : public Encoder {
     torch::Tensor tri_valid = obs.tri_mask.to(torch::kBool).reshape({N * M, K});      // [N*M, K]
     torch::Tensor cell_valid = obs.cell_mask.to(torch::kBool);                        // [N, M]
 
-    torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});          // [N*M, K, D]
-    torch::Tensor cells = m_cell_pma(tokens, tri_valid).view({N, M, S_tri, D});       // [N, M, S_tri, D]
+    torch::Tensor cells;                                                              // [N, M, S_tri, D]
+    if (m_config.pack_slots) {
+      // the per-cell networks on occupied cells and their triangles only;
+      // an empty cell's PMA output is masked in the grid PMA, so zero
+      const torch::Tensor cell_index = true_indices(cell_valid);                    // [C]
+      const torch::Tensor cell_tri_valid = tri_valid.index_select(0, cell_index);    // [C, K]
+      const int64_t C = cell_index.size(0), F = obs.E.size(3);
+      const torch::Tensor features = obs.E.reshape({N * M, K, F}).index_select(0, cell_index);  // [C, K, F]
+      const torch::Tensor tokens =
+          on_rows(features.reshape({C * K, F}), true_indices(cell_tri_valid),
+                  [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); })
+              .view({C, K, D});                                                      // [C, K, D]
+      cells = scatter_rows(m_cell_pma(tokens, cell_tri_valid), cell_index, N * M).view({N, M, S_tri, D});
+    } else {
+      torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});        // [N*M, K, D]
+      cells = m_cell_pma(tokens, tri_valid).view({N, M, S_tri, D});
+    }
     cells = cells + m_center_encoder(obs.centers).unsqueeze(2);                       // [N, M, S_tri, D]
     torch::Tensor grid_valid = cell_valid.unsqueeze(2).expand({N, M, S_tri}).reshape({N, M * S_tri});
     torch::Tensor grid = m_grid_pma(cells.reshape({N, M * S_tri, D}), grid_valid);   // [N, S_grid, D]

@@ -58,6 +58,10 @@ struct ModelConfig {
   int64_t raster_channels = 4;     // occupancy, SDF, agent, goal
   int64_t action_dim = 2;          // ego-frame action in [-1, 1]^2
 
+  // ---- how the encoders compute (not a size: the results are the same) ----
+  bool pack_slots = true;  // per-slot networks on occupied triangle slots and cells only (learn/packing.h);
+                           // false: dense over every slot (what a captured CUDA graph needs)
+
   // ---- shared widths ----
   int64_t h_width = 256;  // width of the encoder output h (the mixing MLP's width)
   int64_t d_model = 64;   // token width of every attention block (HEX, TRANSFORMER)

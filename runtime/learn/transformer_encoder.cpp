@@ -7,6 +7,7 @@
 #include "learn/attention.h"
 #include "learn/encoder.h"
 #include "learn/mlp.h"
+#include "learn/packing.h"
 
 namespace hexnav::learn {
 
@@ -30,7 +31,13 @@ class TransformerEncoder : public Encoder {
 
   torch::Tensor forward(const ObsBatch& obs) override {
     torch::Tensor valid = obs.mask.to(torch::kBool);                      // [N, N_max]
-    torch::Tensor tokens = m_triangle_encoder(obs.T);                     // [N, N_max, D]
+    const int64_t N = obs.T.size(0), N_max = obs.T.size(1), F = obs.T.size(2), D = m_config.d_model;
+    torch::Tensor tokens =                                               // [N, N_max, D]
+        m_config.pack_slots
+            ? on_rows(obs.T.reshape({N * N_max, F}), true_indices(valid),
+                      [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); })
+                  .view({N, N_max, D})
+            : m_triangle_encoder(obs.T);
     auto [x, x_valid] = prepend_token(m_cls, tokens, valid);              // [N, N_max+1, D], [N, N_max+1]
     for (const auto& layer : *m_self_attention) x = layer->as<AttentionBlock>()->forward(x, x, x_valid);
 

@@ -2,6 +2,10 @@
 
 #include <torch/cuda.h>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -45,7 +49,22 @@ std::vector<std::string> without_nproc(const std::vector<std::string>& argv) {
   return out;
 }
 
+// An eager LibTorch update allocates and frees the same few-hundred-kB
+// tensors thousands of times a second. glibc's defaults give blocks above
+// its mmap threshold back to the kernel at once, so every update paid page
+// faults and page clearing (a fifth of a small CPU update's time). Keep
+// freed memory in the process instead; the resident set stays bounded by
+// the largest update's working set.
+void keep_freed_memory() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, 64 << 20);
+#endif
+}
+
 int run_train(CLI::App* cmd, TrainOptions& o) {
+  keep_freed_memory();
   learn::validate(o.distributed);
   learn::DataParallel parallel;
   parallel.launch = learn::launch_from_environment();

@@ -149,3 +149,38 @@ TEST_CASE("empty observations give finite outputs and finite gradients for every
     }
   }
 }
+
+TEST_CASE("packed slots equal the dense encoders: outputs and gradients, also without any triangle") {
+  ModelConfig packed = model_config(ModelSize::small);
+  ModelConfig dense = packed;
+  packed.pack_slots = true;
+  dense.pack_slots = false;
+  for (EncoderKind kind : {EncoderKind::hex_pma, EncoderKind::hex_attn, EncoderKind::transformer}) {
+    for (const bool empty : {false, true}) {
+      test::deterministic_setup(17);
+      auto a = make_encoder(kind, packed, Activation::silu);
+      test::deterministic_setup(17);
+      auto b = make_encoder(kind, dense, Activation::silu);
+      const ObsBatch obs = empty ? test::empty_obs(kind, packed, 6) : test::random_obs(kind, packed, 6, 0.3);
+      torch::Tensor ha = a->forward(obs), hb = b->forward(obs);
+      INFO(encoder_kind_name(kind) << (empty ? ", no triangle at all" : ", 30 % of slots occupied"));
+      const double h_diff = test::max_abs_diff(ha, hb);
+      CHECK(h_diff < 1e-5);
+      ha.pow(2).sum().backward();
+      hb.pow(2).sum().backward();
+      const auto pa = a->named_parameters(), pb = b->named_parameters();
+      double grad_diff = 0, grad_max = 0;
+      for (const auto& p : pa) {
+        const torch::Tensor ga = p.value().grad(), gb = pb[p.key()].grad();
+        INFO(p.key());
+        REQUIRE(ga.defined());
+        REQUIRE(gb.defined());
+        grad_diff = std::max(grad_diff, test::max_abs_diff(ga, gb));
+        grad_max = std::max(grad_max, gb.abs().max().item<double>());
+      }
+      std::cout << encoder_kind_name(kind) << (empty ? " (empty)" : "") << ": packed - dense: |h| " << h_diff
+                << ", |grad| " << grad_diff << " of " << grad_max << "\n";
+      CHECK(grad_diff <= 1e-5 * std::max(1.0, grad_max));
+    }
+  }
+}
