@@ -92,7 +92,7 @@ Batch batch_of(const TrainConfig& c, torch::Device d) {
   b.action = (torch::rand({N, 2}) * 2 - 1).to(d);
   b.reward = (torch::rand({N}) < 0.1).to(torch::kFloat32).to(d);
   b.terminated = (torch::rand({N}) < 0.1).to(torch::kFloat32).to(d);
-  b.discount = 0.98;
+  b.discount = torch::tensor(0.98).to(d);
   return b;
 }
 
@@ -144,7 +144,7 @@ int main(int argc, char** argv) {
     // deploy@N: one env step (which builds the next observation) plus the
     // actor's forward for N environments; fwd@B: the forward alone.
     std::printf("%-12s %9s %9s %11s %11s %11s", "encoder", "actor", "critic", "deploy@1 ms", "fwd@B ms", "deploy@B ms");
-    for (int64_t b : batches) std::printf("  upd@%-5lld eager/graph ms", (long long)b);
+    for (int64_t b : batches) std::printf("  upd@%-5lld packed/dense/graph ms", (long long)b);
     std::printf("\n");
     std::stringstream names(encoders);
     for (std::string name; std::getline(names, name, ',');) {
@@ -153,6 +153,10 @@ int main(int argc, char** argv) {
       nlohmann::json row = {{"encoder", name}, {"device", device}, {"size", size_name},
                             {"actor_parameters", params.actor_total}, {"critic_parameters", params.critic_total}};
       SacAgent agent(kind, model_config(size), SacConfig{}, d);
+      // A captured graph cannot hold the packed encoders' host-read counts.
+      ModelConfig dense = model_config(size);
+      dense.pack_slots = false;
+      SacAgent dense_agent(kind, dense, SacConfig{}, d);
       // Deployment: one env step (which builds the next observation) and one
       // forward of the actor, at B = 1 and B = deploy_envs.
       for (int32_t B : {1, deploy_envs}) {
@@ -176,17 +180,19 @@ int main(int argc, char** argv) {
         TrainConfig c = run_of(kind, size, device, int32_t(b));
         Batch batch = batch_of(c, d);
         const double eager = seconds_per_call(d, [&] { agent.update(batch); }, seconds);
-        const double graph = graph_update_seconds(agent, batch, d, seconds);
+        const double eager_dense = seconds_per_call(d, [&] { dense_agent.update(batch); }, seconds);
+        const double graph = graph_update_seconds(dense_agent, batch, d, seconds);
         // env-steps/s with updates at replay ratio r, batch b: each env step
         // costs r / b updates; the env's own step at B = deploy_envs.
-        nlohmann::json u = {{"batch", b}, {"eager_ms", eager * 1e3}, {"graph_ms", graph * 1e3}};
+        nlohmann::json u = {{"batch", b}, {"eager_ms", eager * 1e3}, {"eager_dense_ms", eager_dense * 1e3},
+                            {"graph_ms", graph * 1e3}};
         const double per_env_step = row["step_act_ms_bB"].get<double>() * 1e-3 / double(deploy_envs);
         for (double r : replay_ratios) {
-          const double update = (graph > 0 ? graph : eager) * r / double(b);
+          const double update = (graph > 0 ? std::min(graph, eager) : eager) * r / double(b);
           u["env_steps_per_s_at_ratio_" + std::to_string(int(r))] = 1.0 / (per_env_step + update);
         }
         updates.push_back(u);
-        std::printf("  %12.3f / %-12.3f", eager * 1e3, graph * 1e3);
+        std::printf("  %9.3f / %9.3f / %-9.3f", eager * 1e3, eager_dense * 1e3, graph * 1e3);
         std::fflush(stdout);
       }
       row["updates"] = updates;

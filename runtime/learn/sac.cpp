@@ -25,7 +25,7 @@ PolicySample squashed_gaussian_sample(const torch::Tensor& mean, const torch::Te
   return {action, log_prob, torch::tanh(mean)};
 }
 
-torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, double discount,
+torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, const torch::Tensor& discount,
                             const torch::Tensor& next_q1, const torch::Tensor& next_q2, const torch::Tensor& alpha,
                             const torch::Tensor& next_log_pi) {
   torch::Tensor min_qf_next_target = torch::min(next_q1, next_q2) - alpha * next_log_pi;       // [N]
@@ -181,7 +181,21 @@ void SacAgent::reduce_gradients(DeviceAdam& optimizer) {
   if (m_reduce_gradients) m_reduce_gradients(optimizer.flat_gradients());
 }
 
+UpdateNoise SacAgent::draw_noise(int64_t rows) {
+  UpdateNoise noise;
+  noise.next = standard_normal(rows);
+  noise.actor = standard_normal(rows);
+  noise.temperature = standard_normal(rows);
+  return noise;
+}
+
 UpdateStats SacAgent::update(const Batch& batch) {
+  TORCH_CHECK(batch.action.dim() == 2, "Batch.action has shape ", batch.action.sizes(), ", expected [N, ",
+              m_model.action_dim, "]");
+  return update(batch, draw_noise(batch.action.size(0)));
+}
+
+UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   const int64_t N = batch.action.size(0);
   TORCH_CHECK(batch.action.dim() == 2 && batch.action.size(1) == m_model.action_dim, "Batch.action has shape ",
               batch.action.sizes(), ", expected [N, ", m_model.action_dim, "]");
@@ -189,6 +203,11 @@ UpdateStats SacAgent::update(const Batch& batch) {
               ", expected [", N, "]");
   TORCH_CHECK(batch.terminated.sizes() == c10::IntArrayRef({N}), "Batch.terminated has shape ",
               batch.terminated.sizes(), ", expected [", N, "]");
+  TORCH_CHECK(batch.discount.defined() && batch.discount.dim() == 0, "Batch.discount must be a 0-d tensor");
+  for (const torch::Tensor* t : {&noise.next, &noise.actor, &noise.temperature}) {
+    TORCH_CHECK(t->defined() && t->sizes() == c10::IntArrayRef({N, m_model.action_dim}), "UpdateNoise: a draw has shape ",
+                t->defined() ? t->sizes() : c10::IntArrayRef{}, ", expected [", N, ", ", m_model.action_dim, "]");
+  }
   check_obs_batch(batch.obs, m_kind, m_model);
   check_obs_batch(batch.next_obs, m_kind, m_model);
   TORCH_CHECK(batch.obs.batch_size() == N && batch.next_obs.batch_size() == N, "Batch: obs has ",
@@ -201,7 +220,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   torch::Tensor next_q_value;  // [N]
   {
     torch::NoGradGuard no_grad;
-    PolicySample next = m_actor->sample(batch.next_obs, standard_normal(N));
+    PolicySample next = m_actor->sample(batch.next_obs, noise.next);
     auto [qf1_next_target, qf2_next_target] = m_target_critic->forward(batch.next_obs, next.action);
     next_q_value = soft_q_target(batch.reward, batch.terminated, batch.discount, qf1_next_target, qf2_next_target,
                                  alpha, next.log_prob);
@@ -219,7 +238,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   // Actor step. The critic's encoding needs no gradient: only the action
   // path carries the actor's gradient (the critic's own gradients from this
   // backward are cleared by the next critic step's zero_grad).
-  PolicySample pi = m_actor->sample(batch.obs, standard_normal(N));
+  PolicySample pi = m_actor->sample(batch.obs, noise.actor);
   torch::Tensor critic_h;
   {
     torch::NoGradGuard no_grad;
@@ -238,7 +257,7 @@ UpdateStats SacAgent::update(const Batch& batch) {
   torch::Tensor log_pi;
   {
     torch::NoGradGuard no_grad;
-    log_pi = m_actor->sample(batch.obs, standard_normal(N)).log_prob;
+    log_pi = m_actor->sample(batch.obs, noise.temperature).log_prob;
   }
   torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
   m_alpha_optimizer->zero_grad();

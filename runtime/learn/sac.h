@@ -46,8 +46,8 @@ PolicySample squashed_gaussian_sample(const torch::Tensor& mean, const torch::Te
 
 // The soft Bellman target r + discount (1 - terminated) (min(Q1', Q2') - alpha log pi').
 //   reward, terminated [N] (terminated 1 = no bootstrap), next_q1, next_q2,
-//   next_log_pi [N], alpha a 0-d tensor -> [N]. Call under no_grad.
-torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, double discount,
+//   next_log_pi [N], alpha and discount 0-d tensors -> [N]. Call under no_grad.
+torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, const torch::Tensor& discount,
                             const torch::Tensor& next_q1, const torch::Tensor& next_q2, const torch::Tensor& alpha,
                             const torch::Tensor& next_log_pi);
 
@@ -148,7 +148,8 @@ struct Batch {
   torch::Tensor reward;     // [N] float32
   ObsBatch next_obs;        // observations of x' (a truncated transition: the final state's)
   torch::Tensor terminated; // [N] float32 or uint8; 1 = no bootstrap (success or collision)
-  double discount = 0.99;   // gamma of this update (the schedule is the caller's)
+  torch::Tensor discount;   // 0-d float32 on the batch's device: gamma of this update (the schedule is the
+                            // caller's; a tensor, so that a captured update reads each replay's value)
 };
 
 // What one update measured, as 0-d tensors on the agent's device (no host
@@ -163,6 +164,13 @@ struct UpdateStats {
   torch::Tensor q2;                // mean Q2(s, a) of the batch
 };
 
+// The three [N, A] standard normal draws of one update, in the order the
+// update uses them: the sample at x' (critic target), the actor step's
+// sample, the temperature step's fresh sample.
+struct UpdateNoise {
+  torch::Tensor next, actor, temperature;
+};
+
 class SacAgent {
  public:
   // Builds the networks (parameters initialised from LibTorch's default
@@ -174,11 +182,16 @@ class SacAgent {
   // One SAC update, in CleanRL's order: critic step (target from the actor's
   // sample at x' and the target critics), actor step, temperature step (on a
   // fresh no-grad sample of the updated actor), Polyak update of the target
-  // critics. Draws three [N, A] noise tensors from generator(), in that order.
+  // critics. Draws its UpdateNoise from generator() (draw_noise).
   // Checks the batch's shapes (check_obs_batch; c10::Error naming the field).
-  // No host reads and no value-dependent shapes: on CUDA it can be captured
-  // in a CUDA graph (with batch tensors that stay in place) and replayed.
   UpdateStats update(const Batch& batch);
+  // The same update with the noise given. No host reads, no random draws and
+  // no value-dependent shapes (with ModelConfig::pack_slots off): on CUDA it
+  // is captured in a CUDA graph and replayed (GraphedUpdate), with batch and
+  // noise tensors that stay in place.
+  UpdateStats update(const Batch& batch, const UpdateNoise& noise);
+  // The noise of one update of N rows, from generator().
+  UpdateNoise draw_noise(int64_t rows);
 
   // Called with each optimiser's flat gradient buffer [P] between its
   // backward and its step (critic, actor, temperature, in that order): the

@@ -23,6 +23,7 @@
 #include "env/batch_env.h"
 #include "learn/checkpoint_files.h"
 #include "learn/distributed.h"
+#include "learn/graphed_update.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
 #include "maps/generators.h"
@@ -192,6 +193,8 @@ std::string json_of(const TrainConfig& c) {
   j["keep_checkpoints"] = c.keep_checkpoints;
   j["progress"] = c.progress;
   j["zero_triangle_features"] = c.zero_triangle_features;
+  j["cuda_graph"] = c.cuda_graph;
+  j["precision"] = c.precision;
   return j.dump(2);
 }
 
@@ -206,6 +209,14 @@ std::string archive_bytes(torch::serialize::OutputArchive& ar) {
 void load_archive(torch::serialize::InputArchive& ar, const std::vector<uint8_t>& bytes, torch::Device device) {
   std::istringstream in(std::string(bytes.begin(), bytes.end()));
   ar.load_from(in, device);
+}
+
+// The networks of a run: its size's, dense where the update is a captured
+// graph (which reads no slot counts on the host), packed otherwise.
+ModelConfig model_of(ModelSize size, bool graphed) {
+  ModelConfig m = model_config(size);
+  m.pack_slots = !graphed;
+  return m;
 }
 
 SacConfig sac_config_of(const TrainConfig& config) {
@@ -244,8 +255,13 @@ class Run {
         m_local_batch(config.batch / m_world),
         m_time_updates(pg && options.time_collectives),
         m_device(device),
-        m_model(model_config(config.size)) {
+        m_graphed(device.is_cuda() && config.cuda_graph && cuda_graphs_built() && pg == nullptr),
+        m_model(model_of(config.size, m_graphed)) {
     if (config.num_threads > 0) at::set_num_threads(config.num_threads);
+    if (device.is_cuda()) {
+      at::globalContext().setAllowTF32CuBLAS(config.precision == "tf32");
+      at::globalContext().setAllowTF32CuDNN(config.precision == "tf32");
+    }
     torch::manual_seed(config.seed);  // the same initial parameters on every rank (rank 0's are broadcast too)
     EnvConfig env = env_config_of(config);
     env.num_envs = int32_t(m_local_envs);
@@ -254,6 +270,7 @@ class Run {
     SacConfig sac = sac_config_of(config);
     sac.seed = rank_seed(config.seed, m_rank, 0x94d049bb133111ebull);
     m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac, m_device);
+    if (m_graphed) m_graphed_update = std::make_unique<GraphedUpdate>(*m_agent);
     m_replay = std::make_unique<Replay>(config.replay / m_world, int32_t(m_local_envs), m_device);
     m_action_generator =
         at::make_generator<at::CPUGeneratorImpl>(rank_seed(config.seed ^ 0x9e3779b97f4a7c15ull, m_rank, 0xbf58476d1ce4e5b9ull));
@@ -520,10 +537,11 @@ class Run {
     batch.action = m_replay->a.index_select(0, idx);
     batch.reward = m_replay->r.index_select(0, idx);
     batch.terminated = term;
-    batch.discount = discount();
-    const UpdateStats s = m_agent->update(batch);
+    batch.discount = torch::full({}, discount(), torch::TensorOptions().dtype(torch::kFloat32).device(m_device));
+    const UpdateNoise noise = m_agent->draw_noise(m_local_batch);
+    const UpdateStats s = m_graphed_update ? m_graphed_update->update(batch, noise) : m_agent->update(batch, noise);
     const torch::Tensor row = torch::stack({s.critic_loss, s.actor_loss, s.temperature_loss, s.alpha, s.entropy, s.q1,
-                                            torch::full({}, batch.discount, s.q1.options())})
+                                            batch.discount})
                                   .to(torch::kFloat64);
     m_interval.loss_sums += row;
     const torch::Tensor finite = torch::isfinite(row.narrow(0, 0, 6)).all();
@@ -747,9 +765,11 @@ class Run {
   double m_update_seconds = 0, m_update_all_reduce_seconds = 0;
   double m_last_curriculum_mean = 0;
   torch::Device m_device;
+  bool m_graphed;  // updates replayed as a CUDA graph (TrainConfig::cuda_graph)
   ModelConfig m_model;
   std::unique_ptr<BatchEnv> m_env;
   std::unique_ptr<SacAgent> m_agent;
+  std::unique_ptr<GraphedUpdate> m_graphed_update;  // reads m_agent's tensors: destroyed first
   std::unique_ptr<Replay> m_replay;
   at::Generator m_action_generator;
   std::map<std::string, torch::Tensor> m_tensors, m_obs_out, m_next_obs_out;
@@ -831,6 +851,7 @@ void validate(const TrainConfig& c) {
   if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
   if (c.out.empty()) reject("out (the run folder) is empty");
+  if (c.precision != "fp32" && c.precision != "tf32") reject("precision = \"" + c.precision + "\": fp32 or tf32");
   learn::validate(model_config(c.size));
   validate_config(env_config_of(c));
 }
@@ -884,6 +905,8 @@ TrainConfig train_config_from_json(const std::string& text, TrainConfig c) {
       else if (k == "keep_checkpoints") c.keep_checkpoints = v.get<int32_t>();
       else if (k == "progress") c.progress = v.get<bool>();
       else if (k == "zero_triangle_features") c.zero_triangle_features = v.get<bool>();
+      else if (k == "cuda_graph") c.cuda_graph = v.get<bool>();
+      else if (k == "precision") c.precision = v.get<std::string>();
       else throw Error("training configuration: unknown setting \"" + k + "\"");
     } catch (const nlohmann::json::exception& e) {
       throw Error("training configuration: \"" + k + "\" = " + v.dump() + " has the wrong type (" + e.what() + ")");

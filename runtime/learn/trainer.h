@@ -53,6 +53,12 @@ struct TrainConfig {
   int32_t keep_checkpoints = 3;
   bool progress = true;           // a progress line on stderr
   bool zero_triangle_features = false;  // control runs: the encoders see no geometry
+
+  // speed (the same learning; issue 18)
+  bool cuda_graph = true;         // CUDA, one process: each update replayed as a captured graph (dense
+                                  // slots); false, or on the CPU: eager, the encoders on occupied slots only
+  std::string precision = "fp32"; // CUDA networks' matrix maths: "fp32", or "tf32" (TensorFloat-32 GEMMs and
+                                  // convolutions); the simulator and observations are float32 either way
 };
 
 // The `small` size's budgets (DESIGN section 5): batch 32, replay 20k,

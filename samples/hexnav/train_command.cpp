@@ -133,6 +133,11 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--checkpoint-every", checkpoint_every)
   HEXNAV_TAKE("--keep-checkpoints", keep_checkpoints)
   HEXNAV_TAKE("--zero-triangle-features", zero_triangle_features)
+  HEXNAV_TAKE("--initial-alpha", initial_alpha)
+  HEXNAV_TAKE("--discount-start", discount_start)
+  HEXNAV_TAKE("--discount-end", discount_end)
+  HEXNAV_TAKE("--cuda-graph", cuda_graph)
+  HEXNAV_TAKE("--precision", precision)
 #undef HEXNAV_TAKE
   if (o.no_progress) c.progress = false;
   if (o.dry_run) {
@@ -199,6 +204,15 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--alpha-lr", c.alpha_lr, "Temperature learning rate")->capture_default_str();
   cmd->add_option("--tau", c.tau, "Polyak factor of the target critics")->capture_default_str();
   cmd->add_option("--target-entropy", c.target_entropy, "Target entropy")->capture_default_str();
+  cmd->add_option("--initial-alpha", c.initial_alpha, "Temperature at the start")->capture_default_str();
+  cmd->add_option("--discount-start", c.discount_start, "Discount at environment step 0")->capture_default_str();
+  cmd->add_option("--discount-end", c.discount_end, "Discount from --discount-steps on")->capture_default_str();
+  cmd->add_option("--cuda-graph", c.cuda_graph,
+                  "CUDA, one process: replay each update as a captured CUDA graph (false: eager, packed slots)")
+      ->capture_default_str();
+  cmd->add_option("--precision", c.precision, "CUDA networks' matrix maths: fp32 or tf32 (TensorFloat-32)")
+      ->check(CLI::IsMember({"fp32", "tf32"}))
+      ->capture_default_str();
   cmd->add_option("--discount-steps", c.discount_steps, "Environment steps of the discount schedule 0.975 -> 0.99")
       ->capture_default_str();
   cmd->add_option("--log-every", c.log_every, "Environment steps between metrics rows")->capture_default_str();

@@ -2,6 +2,8 @@
 
 #include <torch/cuda.h>
 
+#include "learn/graphed_update.h"
+
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
 #include <ATen/cuda/CUDAGraph.h>
 #include <c10/cuda/CUDAGuard.h>
@@ -58,7 +60,7 @@ TEST_CASE("an SAC update on CUDA gives finite losses and the policy acts on the 
     b.action = (torch::rand({32, 2}) * 2.0 - 1.0).to(torch::kCUDA);
     b.reward = torch::randn({32}).to(torch::kCUDA);
     b.terminated = torch::zeros({32}).to(torch::kCUDA);
-    b.discount = 0.975;
+    b.discount = torch::tensor(0.975).to(torch::kCUDA);
     UpdateStats stats;
     for (int i = 0; i < 3; ++i) stats = agent.update(b);
     INFO(encoder_kind_name(kind));
@@ -87,7 +89,8 @@ void copy_obs(ObsBatch& to, const ObsBatch& from) {
 
 TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and replay the eager results", "[gpu]") {
   if (!cuda_or_skip()) return;
-  const ModelConfig c = model_config(ModelSize::small);
+  ModelConfig c = model_config(ModelSize::small);
+  c.pack_slots = false;  // a capture cannot read the packed slot counts on the host
   for (EncoderKind kind : all_encoder_kinds()) {
     test::deterministic_setup(32);
     auto encoder = make_encoder(kind, c, Activation::silu);
@@ -136,7 +139,8 @@ TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and
 
 TEST_CASE("a whole SAC update is captured in a CUDA graph; replays advance the device-side step counts", "[gpu]") {
   if (!cuda_or_skip()) return;
-  const ModelConfig c = model_config(ModelSize::small);
+  ModelConfig c = model_config(ModelSize::small);
+  c.pack_slots = false;  // a capture cannot read the packed slot counts on the host
   for (EncoderKind kind : all_encoder_kinds()) {
     test::deterministic_setup(33);
     SacAgent agent(kind, c, SacConfig{}, torch::kCUDA);
@@ -148,7 +152,7 @@ TEST_CASE("a whole SAC update is captured in a CUDA graph; replays advance the d
       b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
       b.reward = torch::randn({N}).to(torch::kCUDA);
       b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
-      b.discount = 0.98;
+      b.discount = torch::tensor(0.98).to(torch::kCUDA);
       return b;
     };
     Batch batch = fresh_batch();  // the graph's static input
@@ -182,6 +186,56 @@ TEST_CASE("a whole SAC update is captured in a CUDA graph; replays advance the d
     CHECK(std::isfinite(stats.critic_loss.item<double>()));
     CHECK(std::isfinite(stats.actor_loss.item<double>()));
     CHECK(std::isfinite(stats.temperature_loss.item<double>()));
+  }
+}
+
+TEST_CASE("a graphed update computes the eager update: equal after the first replay, close after 100", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  ModelConfig c = model_config(ModelSize::small);
+  c.pack_slots = false;
+  const int64_t N = 32;
+  for (EncoderKind kind : all_encoder_kinds()) {
+    test::deterministic_setup(34);
+    SacAgent eager(kind, c, SacConfig{}, torch::kCUDA);
+    test::deterministic_setup(34);
+    SacAgent replayed(kind, c, SacConfig{}, torch::kCUDA);
+    GraphedUpdate graphed(replayed, 3);
+    auto relative = [](const torch::Tensor& a, const torch::Tensor& b) {
+      return ((a - b).abs().max() / (b.abs().max() + 1e-12)).item<double>();
+    };
+    INFO(encoder_kind_name(kind));
+    for (int k = 0; k < 100; ++k) {
+      torch::manual_seed(uint64_t(1000 + k));
+      Batch b;
+      b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+      b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+      b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
+      b.reward = (torch::rand({N}) < 0.3).to(torch::kFloat32).to(torch::kCUDA);
+      b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
+      b.discount = torch::tensor(0.98).to(torch::kCUDA);
+      const UpdateNoise noise = eager.draw_noise(N);  // the same draws for both
+      const UpdateStats e = eager.update(b, noise);
+      const UpdateStats g = graphed.update(b, noise);
+      if (k == 3) {  // the first replay, from bit-identical states (the warm-ups ran eagerly)
+        REQUIRE(graphed.captured());
+        const double critic = relative(replayed.critic_optimizer().flat_parameters(), eager.critic_optimizer().flat_parameters());
+        const double actor = relative(replayed.actor_optimizer().flat_parameters(), eager.actor_optimizer().flat_parameters());
+        const double loss = relative(g.critic_loss, e.critic_loss);
+        std::cout << encoder_kind_name(kind) << ": first replay against eager: parameters " << critic << " / " << actor
+                  << ", critic loss " << loss << " (relative)\n";
+        CHECK(critic <= 1e-6);
+        CHECK(actor <= 1e-6);
+        CHECK(loss <= 1e-6);
+      }
+      if (k == 99) {
+        const double critic = relative(g.critic_loss, e.critic_loss), actor = relative(g.actor_loss, e.actor_loss);
+        std::cout << encoder_kind_name(kind) << ": after 100 updates: critic loss " << critic << ", actor loss " << actor
+                  << " (relative)\n";
+        CHECK(critic <= 1e-3);
+        CHECK(actor <= 1e-3);
+        CHECK(replayed.critic_optimizer().step_count().item<double>() == 100.0);
+      }
+    }
   }
 }
 #endif

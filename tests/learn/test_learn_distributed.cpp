@@ -166,7 +166,7 @@ Batch rank_batch(int rank, int k, const ModelConfig& c, torch::Device device) {
   b.action = torch::rand({kRows, c.action_dim}) * 2.0 - 1.0;
   b.reward = torch::randn({kRows});
   b.terminated = (torch::rand({kRows}) < 0.3).to(torch::kFloat32);
-  b.discount = 0.98;
+  b.discount = torch::tensor(0.98);
   for (torch::Tensor* t : {&b.obs.E, &b.obs.tri_mask, &b.obs.centers, &b.obs.cell_mask, &b.obs.nav, &b.next_obs.E,
                            &b.next_obs.tri_mask, &b.next_obs.centers, &b.next_obs.cell_mask, &b.next_obs.nav,
                            &b.action, &b.reward, &b.terminated}) {

@@ -1,5 +1,7 @@
 #include "learn_test_util.h"
 
+#include "learn/graphed_update.h"
+
 #include <cmath>
 #include <sstream>
 
@@ -14,7 +16,7 @@ Batch random_batch(EncoderKind kind, const ModelConfig& c, int64_t N, double dis
   b.action = torch::rand({N, c.action_dim}) * 2.0 - 1.0;
   b.reward = torch::randn({N});
   b.terminated = (torch::rand({N}) < 0.3).to(torch::kFloat32);
-  b.discount = discount;
+  b.discount = torch::tensor(discount);
   return b;
 }
 
@@ -56,7 +58,7 @@ TEST_CASE("the SAC loss functions give the hand-computed values") {
   torch::Tensor nq1 = torch::tensor({2.0f, 3.0f}), nq2 = torch::tensor({1.5f, 4.0f});
   torch::Tensor alpha = torch::tensor(0.1f), next_log_pi = torch::tensor({-1.0f, 2.0f});
   // y = r + gamma (1 - d) (min(Q1', Q2') - alpha log pi')
-  torch::Tensor y = soft_q_target(reward, terminated, 0.9, nq1, nq2, alpha, next_log_pi);
+  torch::Tensor y = soft_q_target(reward, terminated, torch::tensor(0.9), nq1, nq2, alpha, next_log_pi);
   CHECK(y[0].item<double>() == Approx(1.0 + 0.9 * (1.5 + 0.1)));
   CHECK(y[1].item<double>() == Approx(-0.5));  // terminated: no bootstrap
 
@@ -269,7 +271,7 @@ TEST_CASE("on a one-step bandit the deterministic action learns the rewarded act
     b.action = torch::rand({N, 2}) * 2.0 - 1.0;  // uniform, as the warm-up's
     b.reward = -(b.action - best).pow(2).sum(1);  // best action: (0.5, -0.3)
     b.terminated = torch::ones({N});              // one step: no bootstrap
-    b.discount = 0.99;
+    b.discount = torch::tensor(0.99);
     agent.update(b);
   }
   const double after = distance(probe);
@@ -298,4 +300,15 @@ TEST_CASE("the gradient reducer sees each optimiser's flat gradients between bac
   auto after = agent.actor()->parameters();
   for (size_t i = 0; i < before.size(); ++i) CHECK(torch::equal(before[i], after[i]));
   CHECK(agent.log_alpha().item<double>() == log_alpha);
+}
+
+TEST_CASE("a graphed update needs a CUDA LibTorch, a CUDA agent and dense slots: clear errors otherwise") {
+  const ModelConfig c = model_config(ModelSize::small);
+  test::deterministic_setup(35);
+  SacAgent agent(EncoderKind::hex_pma, c, SacConfig{}, torch::kCPU);
+  if (cuda_graphs_built()) {
+    CHECK_THROWS_WITH(GraphedUpdate(agent), Catch::Contains("not on CUDA"));
+  } else {
+    CHECK_THROWS_WITH(GraphedUpdate(agent), Catch::Contains("LibTorch without CUDA"));
+  }
 }
