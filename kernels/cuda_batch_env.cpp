@@ -73,6 +73,7 @@ class CudaBatchEnv final : public BatchEnv {
  public:
   explicit CudaBatchEnv(const EnvConfig& config)
       : m_config(config),
+        m_settings(obs_settings_of(config)),
         m_threads(resolve_threads(config.num_threads)),
         m_store(std::make_shared<MapStore>(config.map_store_bytes)),
         m_pool(config, m_store) {
@@ -94,21 +95,15 @@ class CudaBatchEnv final : public BatchEnv {
         cudaHostGetDevicePointer(reinterpret_cast<void**>(&m_st.host_state_error), m_h_env_state_error, 0));
 
     const int64_t B = config.num_envs;
-    auto field = [&](const char* name, DType t, std::vector<int64_t> shape) {
-      BufferView v = make_buffer_view(name, t, std::move(shape), nullptr, DeviceKind::cuda, m_device);
+    m_views = buffer_layout(config);
+    for (BufferView& v : m_views) {
       m_storage.emplace_back(size_t(v.bytes()));
       v.data = m_storage.back().ptr;
-      m_views.push_back(v);
-      return v.data;
-    };
-    for (BufferView v : state_layout(config)) field(v.name.c_str(), v.dtype, v.shape);
-    for (BufferView v : observation_layout(config)) {
-      v.data = field(v.name.c_str(), v.dtype, v.shape);
       v.device = DeviceKind::cuda;
       v.device_index = m_device;
-      m_obs_outputs.push_back(v);
     }
     m_s = env_arrays_of(m_views);
+    m_obs_outputs = bind_observation_outputs(m_settings, m_views);
 
     // per-step scratch
     const int32_t step_blocks = step_blocks_for(int32_t(B));
@@ -281,7 +276,7 @@ class CudaBatchEnv final : public BatchEnv {
     in.B = int32_t(n);
     in.max_triangles = bound;
     in.refused = m_states.refused;
-    launch_observation(in, m_states.row_raster, out);
+    launch_observation(in, m_states.row_raster, bind_observation_outputs(m_settings, out));
     launch_publish_state_error(map_ids, x, g, m_states, m_d_state_error, m_stream);
   }
 
@@ -448,25 +443,19 @@ class CudaBatchEnv final : public BatchEnv {
     launch_observation(in, bank().d_raster(), m_obs_outputs);
   }
 
-  // The observation kernels of the configuration's kind into `out`
-  // (observation_layout order).
-  void launch_observation(const ObserveInputs& in, const RasterStaticsView* raster,
-                          const std::vector<BufferView>& out) {
-    auto f32 = [&](size_t i) { return static_cast<float*>(out[i].data); };
-    auto u8 = [&](size_t i) { return static_cast<uint8_t*>(out[i].data); };
+  // The observation kernels of the configuration's kind into `out`.
+  void launch_observation(const ObserveInputs& in, const RasterStaticsView* raster, const ObservationOutputs& out) {
     switch (m_config.obs) {
       case ObsKind::none:
         return;
       case ObsKind::hex:
-        launch_hex_observation(in, m_config.hex, m_cell_order->d_order(),
-                               HexOutputs{f32(0), u8(1), f32(2), u8(3), f32(4)}, m_stream);
+        launch_hex_observation(in, m_config.hex, m_cell_order->d_order(), out.hex, m_stream);
         return;
       case ObsKind::tris:
-        launch_tris_observation(in, m_config.tris, TrisOutputs{f32(0), u8(1), f32(2)}, m_stream);
+        launch_tris_observation(in, m_config.tris, out.tris, m_stream);
         return;
       case ObsKind::raster:
-        launch_raster_observation(in, raster, m_config.raster, m_config.task, RasterOutputs{f32(0), f32(1), f32(2)},
-                                  m_stream);
+        launch_raster_observation(in, raster, m_config.raster, m_config.task, out.raster, m_stream);
         return;
     }
   }
@@ -629,6 +618,7 @@ class CudaBatchEnv final : public BatchEnv {
   }
 
   EnvConfig m_config;
+  ObsSettings m_settings;  // obs_settings_of(m_config)
   int32_t m_threads;
   std::shared_ptr<MapStore> m_store;
   MapPool m_pool;
@@ -643,7 +633,8 @@ class CudaBatchEnv final : public BatchEnv {
   bool m_refresh_due = false;  // the pool refreshes at the start of the next step
 
   std::vector<DeviceBuffer> m_storage, m_scratch;
-  std::vector<BufferView> m_views, m_obs_outputs;
+  std::vector<BufferView> m_views;   // buffer_layout, on the device
+  ObservationOutputs m_obs_outputs;  // the observation's part of m_views
   EnvArrays m_s;
   StepDeviceState m_st;
   int32_t* m_d_unused = nullptr;

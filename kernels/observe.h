@@ -6,6 +6,7 @@
 
 #include "env/config.h"
 #include "env/map_view.h"
+#include "obs/obs_layout.h"
 #include "map_bank.h"
 
 namespace hexnav {
@@ -29,24 +30,6 @@ __device__ inline bool observation_refused(const ObserveInputs& in) {
   return in.refused && *in.refused != ~0ull;
 }
 #endif
-
-struct HexOutputs {
-  float* E;            // [B, M, K, 12]
-  uint8_t* tri_mask;   // [B, M, K]
-  float* centers;      // [B, M, 2]
-  uint8_t* cell_mask;  // [B, M]
-  float* nav;          // [B, 7]
-};
-struct TrisOutputs {
-  float* T;       // [B, N, 12]
-  uint8_t* mask;  // [B, N]
-  float* nav;     // [B, 7]
-};
-struct RasterOutputs {
-  float* global;  // [B, 4, G, G]
-  float* local;   // [B, 4, P, P]
-  float* nav;     // [B, 7]
-};
 
 // Device table of the hex cells within R in the nearer-cell order
 // (hex_nearer), as dense indices (hex_cell_index): built once per config.

@@ -10,7 +10,6 @@
 #include "env/batch_logic.h"
 #include "env/map_pool.h"
 #include "obs/cpu_obs.h"
-#include "obs/features.h"
 
 namespace hexnav {
 namespace {
@@ -83,19 +82,18 @@ class CpuBatchEnv final : public BatchEnv {
  public:
   explicit CpuBatchEnv(const EnvConfig& config)
       : m_config(config),
+        m_settings(obs_settings_of(config)),
         m_threads(resolve_threads(config.num_threads)),
         m_store(std::make_shared<MapStore>(config.map_store_bytes)),
         m_pool(config, m_store) {
-    m_buffers = state_layout(config);
-    const std::vector<BufferView> obs = observation_layout(config);
-    m_buffers.insert(m_buffers.end(), obs.begin(), obs.end());
+    m_buffers = buffer_layout(config);
     m_storage.resize(m_buffers.size());
     for (size_t i = 0; i < m_buffers.size(); ++i) {
       m_storage[i].assign(size_t(m_buffers[i].bytes()), 0);
       m_buffers[i].data = m_storage[i].data();
     }
-    m_obs_outputs.assign(m_buffers.end() - int64_t(obs.size()), m_buffers.end());
     m_s = env_arrays_of(m_buffers);
+    m_obs_outputs = bind_observation_outputs(m_settings, m_buffers);
     m_done.resize(size_t(config.num_envs));
     m_colliders.resize(size_t(m_pool.size()));
     m_views.resize(size_t(m_pool.size()));
@@ -162,7 +160,7 @@ class CpuBatchEnv final : public BatchEnv {
       maps[size_t(i)] = m_store->find(map_ids[i]);
       views[size_t(i)] = view_of(*maps[size_t(i)].map);
     }
-    observe_rows(n, x, g, out, [&](int64_t i) { return std::make_pair(&views[size_t(i)], maps[size_t(i)].raster.get()); });
+    observe_rows(n, x, g, bind_observation_outputs(m_settings, out), [&](int64_t i) { return std::make_pair(&views[size_t(i)], maps[size_t(i)].raster.get()); });
   }
 
   std::vector<BufferView> state_observation_buffers(int64_t n) override {
@@ -256,43 +254,35 @@ class CpuBatchEnv final : public BatchEnv {
 
   // Observations of n rows: map_of(i) gives row i's map view and raster statics.
   template <class MapOf>
-  void observe_rows(int64_t n, const Vec2* x, const Vec2* g, const std::vector<BufferView>& out,
-                    const MapOf& map_of) {
-    auto f32 = [&](size_t i) { return static_cast<float*>(out[i].data); };
-    auto u8 = [&](size_t i) { return static_cast<uint8_t*>(out[i].data); };
+  void observe_rows(int64_t n, const Vec2* x, const Vec2* g, const ObservationOutputs& out, const MapOf& map_of) {
     switch (m_config.obs) {
       case ObsKind::none:
         return;
       case ObsKind::hex: {
         const HexConfig& c = m_config.hex;
-        float *E = f32(0), *centers = f32(2), *nav = f32(4);
-        uint8_t *tri_mask = u8(1), *cell_mask = u8(3);
-        const int64_t MK = int64_t(c.M) * c.K_cell;
         parallel_for(n, m_threads, [&](int64_t e) {
           thread_local HexScratch scratch;
-          build_hex_observation(*map_of(e).first, x[e], g[e], c, scratch, E + e * MK * kTriangleFeatures,
-                                tri_mask + e * MK, centers + e * c.M * 2, cell_mask + e * c.M, nav + e * kNavFeatures);
+          const HexOutputs o = outputs_row(out.hex, c, e);
+          build_hex_observation(*map_of(e).first, x[e], g[e], c, scratch, o.E, o.tri_mask, o.centers, o.cell_mask,
+                                o.nav);
         });
         return;
       }
       case ObsKind::tris: {
         const TrisConfig& c = m_config.tris;
-        float *T = f32(0), *nav = f32(2);
-        uint8_t* mask = u8(1);
         parallel_for(n, m_threads, [&](int64_t e) {
           thread_local TrisScratch scratch;
-          build_tris_observation(*map_of(e).first, x[e], g[e], c, scratch, T + e * int64_t(c.n_max) * kTriangleFeatures,
-                                 mask + e * c.n_max, nav + e * kNavFeatures);
+          const TrisOutputs o = outputs_row(out.tris, c, e);
+          build_tris_observation(*map_of(e).first, x[e], g[e], c, scratch, o.T, o.mask, o.nav);
         });
         return;
       }
       case ObsKind::raster: {
         const RasterConfig& c = m_config.raster;
-        float *global = f32(0), *local = f32(1), *nav = f32(2);
         parallel_for(n, m_threads, [&](int64_t e) {
           const auto [view, raster] = map_of(e);
-          build_raster_observation(*view, *raster, x[e], g[e], c, m_config.task, global + e * 4 * int64_t(c.G) * c.G,
-                                   local + e * 4 * int64_t(c.P) * c.P, nav + e * kNavFeatures);
+          const RasterOutputs o = outputs_row(out.raster, c, e);
+          build_raster_observation(*view, *raster, x[e], g[e], c, m_config.task, o.global, o.local, o.nav);
         });
         return;
       }
@@ -353,6 +343,7 @@ class CpuBatchEnv final : public BatchEnv {
   }
 
   EnvConfig m_config;
+  ObsSettings m_settings;  // obs_settings_of(m_config)
   int32_t m_threads;
   std::shared_ptr<MapStore> m_store;
   MapPool m_pool;
@@ -369,7 +360,8 @@ class CpuBatchEnv final : public BatchEnv {
   std::vector<int32_t> m_map_ids;
 
   // state, outputs and observations, SoA (state_layout, observation_layout)
-  std::vector<BufferView> m_buffers, m_obs_outputs;
+  std::vector<BufferView> m_buffers;  // buffer_layout
+  ObservationOutputs m_obs_outputs;   // the observation's part of m_buffers
   std::vector<std::vector<uint8_t>> m_storage;
   EnvArrays m_s;
   std::vector<uint8_t> m_done;

@@ -7,7 +7,6 @@
 
 #include "core/error.h"
 #include "env/map_view.h"
-#include "obs/features.h"
 
 namespace hexnav {
 
@@ -205,43 +204,28 @@ void check_env_state_fits(const EnvConfig& config, const EnvState& st) {
   }
 }
 
-std::vector<BufferView> state_layout(const EnvConfig& c) {
-  const int64_t B = c.num_envs;
-  auto view = [](const char* name, DType t, std::vector<int64_t> shape) { return make_buffer_view(name, t, shape); };
-  return {
-      view("state/position", DType::float32, {B, 2}), view("state/goal", DType::float32, {B, 2}),
-      view("state/map_slot", DType::int32, {B}),      view("state/map_id", DType::int32, {B}),
-      view("state/step_count", DType::int32, {B}),    view("state/episode", DType::uint32, {B}),
-      view("state/difficulty", DType::float32, {B}),  view("outcome", DType::uint8, {B}),
-      view("reward", DType::float32, {B}),            view("terminated", DType::uint8, {B}),
-      view("truncated", DType::uint8, {B}),           view("final/position", DType::float32, {B, 2}),
-      view("final/goal", DType::float32, {B, 2}),     view("final/map_id", DType::int32, {B}),
-  };
+std::vector<BufferView> state_layout(const EnvConfig& c) { return layout_of<EnvArrays>(c.num_envs); }
+
+EnvArrays env_arrays_of(const std::vector<BufferView>& buffers) { return bind_buffers<EnvArrays>(buffers); }
+
+ObsSettings obs_settings_of(const EnvConfig& c) {
+  ObsSettings s;
+  s.kind = c.obs;
+  s.hex = c.hex;
+  s.tris = c.tris;
+  s.raster = c.raster;
+  s.task = c.task;
+  return s;
 }
 
-EnvArrays env_arrays_of(const std::vector<BufferView>& buffers) {
-  auto find = [&](const char* name) -> void* {
-    for (const BufferView& b : buffers) {
-      if (b.name == name) return b.data;
-    }
-    throw Error(std::string("internal: no buffer ") + name);
-  };
-  EnvArrays s;
-  s.position = static_cast<Vec2*>(find("state/position"));
-  s.goal = static_cast<Vec2*>(find("state/goal"));
-  s.map_slot = static_cast<int32_t*>(find("state/map_slot"));
-  s.map_id = static_cast<int32_t*>(find("state/map_id"));
-  s.step_count = static_cast<int32_t*>(find("state/step_count"));
-  s.episode = static_cast<uint32_t*>(find("state/episode"));
-  s.difficulty = static_cast<float*>(find("state/difficulty"));
-  s.outcome = static_cast<uint8_t*>(find("outcome"));
-  s.reward = static_cast<float*>(find("reward"));
-  s.terminated = static_cast<uint8_t*>(find("terminated"));
-  s.truncated = static_cast<uint8_t*>(find("truncated"));
-  s.final_position = static_cast<Vec2*>(find("final/position"));
-  s.final_goal = static_cast<Vec2*>(find("final/goal"));
-  s.final_map_id = static_cast<int32_t*>(find("final/map_id"));
-  return s;
+std::vector<BufferView> observation_layout(const EnvConfig& c, int64_t rows) {
+  return observation_layout(obs_settings_of(c), rows < 0 ? c.num_envs : rows);
+}
+
+std::vector<BufferView> buffer_layout(const EnvConfig& c) {
+  std::vector<BufferView> out = state_layout(c);
+  for (BufferView& v : observation_layout(c)) out.push_back(std::move(v));
+  return out;
 }
 
 void check_state_observation_outputs(const EnvConfig& config, int64_t n, const std::vector<BufferView>& out,
@@ -273,34 +257,6 @@ void check_state_observation_outputs(const EnvConfig& config, int64_t n, const s
     }
     if (!problem.empty()) throw Error("observe_states: output " + std::to_string(i) + " (" + w.name + ") " + problem);
   }
-}
-
-std::vector<BufferView> observation_layout(const EnvConfig& c, int64_t rows) {
-  const int64_t B = rows < 0 ? c.num_envs : rows;
-  auto view = [](const char* name, DType t, std::vector<int64_t> shape) { return make_buffer_view(name, t, shape); };
-  std::vector<BufferView> out;
-  switch (c.obs) {
-    case ObsKind::none:
-      break;
-    case ObsKind::hex:
-      out.push_back(view("obs/E", DType::float32, {B, c.hex.M, c.hex.K_cell, kTriangleFeatures}));
-      out.push_back(view("obs/tri_mask", DType::uint8, {B, c.hex.M, c.hex.K_cell}));
-      out.push_back(view("obs/centers", DType::float32, {B, c.hex.M, 2}));
-      out.push_back(view("obs/cell_mask", DType::uint8, {B, c.hex.M}));
-      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
-      break;
-    case ObsKind::tris:
-      out.push_back(view("obs/T", DType::float32, {B, c.tris.n_max, kTriangleFeatures}));
-      out.push_back(view("obs/mask", DType::uint8, {B, c.tris.n_max}));
-      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
-      break;
-    case ObsKind::raster:
-      out.push_back(view("obs/global", DType::float32, {B, 4, c.raster.G, c.raster.G}));
-      out.push_back(view("obs/local", DType::float32, {B, 4, c.raster.P, c.raster.P}));
-      out.push_back(view("obs/nav", DType::float32, {B, kNavFeatures}));
-      break;
-  }
-  return out;
 }
 
 }  // namespace hexnav

@@ -8,12 +8,13 @@
 #include <string>
 #include <vector>
 
-#include "env/buffers.h"
+#include "core/buffers.h"
 #include "env/config.h"
 #include "env/batch_logic.h"
 #include "env/map_pool.h"
 #include "env/map_store.h"
 #include "env/step_logic.h"
+#include "obs/obs_layout.h"
 
 namespace hexnav {
 
@@ -150,21 +151,21 @@ class BatchEnv {
   virtual EnvStats stats() const = 0;
 };
 
-// The state and step-output buffers of a configuration (no data):
-// "state/position" [B,2], "state/goal" [B,2], "state/map_slot" [B] int32,
-// "state/map_id" [B] int32 (global map id), "state/step_count" [B] int32,
-// "state/episode" [B] uint32, "state/difficulty" [B], "outcome" [B] uint8
-// (Outcome), "reward" [B], "terminated" [B] uint8, "truncated" [B] uint8,
-// "final/position" [B,2], "final/goal" [B,2], "final/map_id" [B] int32
-// (valid where the outcome is not running).
+// The buffers of a configuration (no data), as the descriptions name and
+// shape them: describe_buffers(EnvArrays&) in env/batch_logic.h for the
+// state and step outputs, those of obs/obs_layout.h for the observation.
+//
+// The state and step-output buffers, [B] or [B, 2] each, in checkpoint order.
 std::vector<BufferView> state_layout(const EnvConfig& config);
 // EnvArrays pointing into buffers laid out by state_layout.
 EnvArrays env_arrays_of(const std::vector<BufferView>& buffers);
-
-// The observation buffer names and shapes of a configuration for `rows`
-// observations (default B), e.g. for hex: obs/E [rows,M,K,12], obs/tri_mask
-// [rows,M,K] u8, obs/centers [rows,M,2], obs/cell_mask [rows,M] u8, obs/nav [rows,7].
+// The observation's settings of a configuration.
+ObsSettings obs_settings_of(const EnvConfig& config);
+// The observation buffers of a configuration for `rows` observations
+// (default B): observation_layout(obs_settings_of(config), rows).
 std::vector<BufferView> observation_layout(const EnvConfig& config, int64_t rows = -1);
+// Every buffer a backend owns: state_layout, then observation_layout.
+std::vector<BufferView> buffer_layout(const EnvConfig& config);
 
 // Checks that `out` is laid out as observation_layout(config, n) on `device`;
 // throws hexnav::Error naming the first buffer that is not.

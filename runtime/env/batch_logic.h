@@ -30,6 +30,27 @@ struct EnvArrays {
   int32_t* final_map_id = nullptr;    // [B]
 };
 
+// The buffers of EnvArrays, in this order (the checkpoint's order: EnvState):
+// names, element types and the shape of one environment's row. The
+// layout_of / bind_buffers / rows_at of core/buffers.h follow from it.
+template <class F>
+void describe_buffers(EnvArrays& s, F&& f) {
+  f("state/position", s.position, {});     // [B, 2] float32
+  f("state/goal", s.goal, {});             // [B, 2] float32
+  f("state/map_slot", s.map_slot, {});     // [B] int32
+  f("state/map_id", s.map_id, {});         // [B] int32
+  f("state/step_count", s.step_count, {}); // [B] int32
+  f("state/episode", s.episode, {});       // [B] uint32
+  f("state/difficulty", s.difficulty, {}); // [B] float32
+  f("outcome", s.outcome, {});             // [B] uint8 (Outcome)
+  f("reward", s.reward, {});               // [B] float32
+  f("terminated", s.terminated, {});       // [B] uint8
+  f("truncated", s.truncated, {});         // [B] uint8
+  f("final/position", s.final_position, {});  // [B, 2] float32
+  f("final/goal", s.final_goal, {});          // [B, 2] float32
+  f("final/map_id", s.final_map_id, {});      // [B] int32
+}
+
 // The pool as resets see it.
 struct PoolView {
   const MapView* maps = nullptr;       // [size]

@@ -6,46 +6,18 @@
 #include <string>
 #include <vector>
 
+#include "core/task.h"
 #include "maps/generators.h"
+#include "obs/obs_config.h"
 
 namespace hexnav {
 
 enum class Backend { cpu, cuda };
 enum class Regime { bounded, unbounded };
-enum class ObsKind { none, hex, tris, raster };
 // Which seeds the unbounded regime's map stream uses (DESIGN section 2).
 enum class MapStream {
   training,  // seed S, rank r: map seeds (S * 256 + r) * 2^32 + n, n = 0, 1, ...
   held_out,  // ID-Unseen evaluation: map seeds 2^63 + n, whatever the seed
-};
-
-// Task constants.
-struct TaskConfig {
-  float alpha = 0.03f;    // step length per unit action, world units
-  float epsilon = 0.03f;  // goal radius, world units
-  int32_t t_max = 256;    // steps before truncation
-};
-
-// HEX observation (DESIGN section 3).
-struct HexConfig {
-  float s = 0.15f;       // hexagon circumradius, world units
-  int32_t R = 3;         // ring radius: cells with hex distance <= R exist
-  int32_t M = 24;        // occupied cells kept, nearest first
-  int32_t K_cell = 64;   // triangles kept per cell, largest first
-};
-
-// TRIS observation.
-struct TrisConfig {
-  int32_t n_max = 256;   // nearest obstacle triangles kept
-  float s = 0.15f;       // feature scale (as HEX's s)
-};
-
-// RASTER observation.
-struct RasterConfig {
-  int32_t G = 64;        // global map resolution
-  int32_t P = 48;        // local crop resolution
-  float rho = 0.3f;      // local crop half-width, world units
-  int32_t static_resolution = 256;  // per-map grid the local crop reads bilinearly
 };
 
 // Reset sampler and curriculum (DESIGN section 2).

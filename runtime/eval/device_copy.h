@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "env/buffers.h"
+#include "core/buffers.h"
 
 namespace hexnav::eval {
 
