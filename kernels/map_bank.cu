@@ -1,6 +1,7 @@
 #include <cuda_runtime.h>
 
 #include <cstring>
+#include <type_traits>
 
 #include "cuda_check.h"
 #include "map_bank.h"
@@ -29,10 +30,11 @@ struct Packer {
   }
 };
 
+// Where each map's arrays start in the packed bank: the arrays of
+// for_each_map_array in its order, then (RASTER) the four static grids.
 struct MapOffsets {
-  size_t triangles, area, centroid, cell_start, cell_triangles, centroid_cell_start, centroid_cell_triangles,
-      free_triangles, free_area_cdf, free_area_guide, free_component, component_first, component_cdf;
-  size_t global_occupancy, global_sdf, occupancy, sdf;
+  std::vector<size_t> arrays;
+  size_t global_occupancy = 0, global_sdf = 0, occupancy = 0, sdf = 0;
 };
 
 size_t pack(Packer& p, const std::vector<const PreparedMap*>& maps, const std::vector<const RasterStatics*>& raster,
@@ -41,19 +43,8 @@ size_t pack(Packer& p, const std::vector<const PreparedMap*>& maps, const std::v
   for (size_t i = 0; i < maps.size(); ++i) {
     const PreparedMap& m = *maps[i];
     MapOffsets& o = offsets[i];
-    o.triangles = p.add(m.triangles);
-    o.area = p.add(m.area);
-    o.centroid = p.add(m.centroid);
-    o.cell_start = p.add(m.cell_start);
-    o.cell_triangles = p.add(m.cell_triangles);
-    o.centroid_cell_start = p.add(m.centroid_cell_start);
-    o.centroid_cell_triangles = p.add(m.centroid_cell_triangles);
-    o.free_triangles = p.add(m.free_triangles);
-    o.free_area_cdf = p.add(m.free_area_cdf);
-    o.free_area_guide = p.add(m.free_area_guide);
-    o.free_component = p.add(m.free_component);
-    o.component_first = p.add(m.component_first);
-    o.component_cdf = p.add(m.component_cdf);
+    o.arrays.clear();
+    for_each_map_array([&](auto prepared_member, auto) { o.arrays.push_back(p.add(m.*prepared_member)); });
     if (!raster.empty()) {
       const RasterStatics& r = *raster[i];
       o.global_occupancy = p.add(r.global_occupancy);
@@ -130,27 +121,12 @@ void DeviceMapBank::upload(const std::vector<const PreparedMap*>& maps, const st
   for (int32_t i = 0; i < n; ++i) {
     const PreparedMap& m = *maps[size_t(i)];
     const MapOffsets& o = offsets[size_t(i)];
-    MapView v;
-    v.triangles = reinterpret_cast<const Triangle*>(base + o.triangles);
-    v.area = reinterpret_cast<const float*>(base + o.area);
-    v.centroid = reinterpret_cast<const Vec2*>(base + o.centroid);
-    v.num_triangles = int32_t(m.triangles.size());
-    v.grid_cells = m.grid_cells;
-    v.cell_start = reinterpret_cast<const int32_t*>(base + o.cell_start);
-    v.cell_triangles = reinterpret_cast<const int32_t*>(base + o.cell_triangles);
-    v.centroid_cell_start = reinterpret_cast<const int32_t*>(base + o.centroid_cell_start);
-    v.centroid_cell_triangles = reinterpret_cast<const int32_t*>(base + o.centroid_cell_triangles);
-    v.free_triangles = reinterpret_cast<const Triangle*>(base + o.free_triangles);
-    v.free_area_cdf = reinterpret_cast<const float*>(base + o.free_area_cdf);
-    v.free_area_guide = reinterpret_cast<const int32_t*>(base + o.free_area_guide);
-    v.free_guide_bits = m.free_guide_bits;
-    v.num_free = int32_t(m.free_triangles.size());
-    v.free_component = reinterpret_cast<const int32_t*>(base + o.free_component);
-    v.component_first = reinterpret_cast<const int32_t*>(base + o.component_first);
-    v.component_cdf = reinterpret_cast<const float*>(base + o.component_cdf);
-    v.num_components = int32_t(m.component_area.size());
-    v.fallback_start = m.fallback_start;
-    v.fallback_goal = m.fallback_goal;
+    // the arrays in for_each_map_array's order, as pack laid them out
+    size_t array = 0;
+    const MapView v = map_view_with(m, [&](const auto& host_array) {
+      using T = typename std::decay_t<decltype(host_array)>::value_type;
+      return reinterpret_cast<const T*>(base + o.arrays[array++]);
+    });
     views[i] = v;
     ids[i] = map_ids[size_t(i)];
     if (v.num_triangles > m_max_triangles) m_max_triangles = v.num_triangles;

@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "maps/prepared.h"
 
 namespace hexnav {

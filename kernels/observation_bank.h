@@ -14,7 +14,7 @@
 
 #include "env/config.h"
 #include "env/map_store.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "map_bank.h"
 
 namespace hexnav {

@@ -5,7 +5,7 @@
 #include <cstdint>
 
 #include "env/config.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "obs/obs_layout.h"
 #include "map_bank.h"
 

@@ -19,7 +19,7 @@
 
 #include "test_files.h"
 #include "cpu/embree_collider.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "maps/map_io.h"
 #include "maps/prepared.h"
 #include "obs/cpu_obs.h"

@@ -21,7 +21,7 @@
 #include "core/error.h"
 #include "core/predicates.h"
 #include "cpu/embree_collider.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "geom/geos_util.h"
 #include "maps/generators.h"
 #include "maps/map.h"

@@ -12,7 +12,7 @@
 #include "core/error.h"
 #include "core/predicates.h"
 #include "env/batch_env.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "env/random_policy.h"
 #include "env/step_logic.h"
 #include "env_test_util.h"

@@ -8,7 +8,7 @@
 #include "core/error.h"
 #include "core/grid.h"
 #include "core/predicates.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
 #include "maps/prepared.h"

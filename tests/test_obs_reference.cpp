@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "core/error.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "maps/generators.h"
 #include "maps/prepared.h"
 #include "obs/cpu_obs.h"

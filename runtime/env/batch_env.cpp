@@ -6,7 +6,7 @@
 #include <unordered_map>
 
 #include "core/error.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 
 namespace hexnav {
 

@@ -5,7 +5,7 @@
 #include <cstdint>
 
 #include "core/hd.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "env/step_logic.h"
 
 namespace hexnav {

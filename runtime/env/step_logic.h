@@ -10,7 +10,7 @@
 #include "core/predicates.h"
 #include "core/rng.h"
 #include "core/sampling.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 
 namespace hexnav {
 

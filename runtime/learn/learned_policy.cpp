@@ -11,7 +11,7 @@
 #include "learn/sac.h"
 #include "learn/trainer.h"
 #include "maps/prepared.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "obs/cpu_obs.h"
 #include "obs/features.h"
 #include "tensors/torch_tensors.h"

@@ -9,7 +9,6 @@
 #include "core/grid.h"
 #include "core/predicates.h"
 #include "core/sampling.h"
-#include "env/map_view.h"
 #include "maps/components.h"
 
 namespace hexnav {
@@ -82,28 +81,7 @@ double area_cdf(const std::vector<Triangle>& triangles, size_t begin, size_t end
 }  // namespace
 
 MapView view_of(const PreparedMap& p) {
-  MapView v;
-  v.triangles = p.triangles.data();
-  v.area = p.area.data();
-  v.centroid = p.centroid.data();
-  v.num_triangles = int32_t(p.triangles.size());
-  v.grid_cells = p.grid_cells;
-  v.cell_start = p.cell_start.data();
-  v.cell_triangles = p.cell_triangles.data();
-  v.centroid_cell_start = p.centroid_cell_start.data();
-  v.centroid_cell_triangles = p.centroid_cell_triangles.data();
-  v.free_triangles = p.free_triangles.data();
-  v.free_area_cdf = p.free_area_cdf.data();
-  v.free_area_guide = p.free_area_guide.data();
-  v.free_guide_bits = p.free_guide_bits;
-  v.num_free = int32_t(p.free_triangles.size());
-  v.free_component = p.free_component.data();
-  v.component_first = p.component_first.data();
-  v.component_cdf = p.component_cdf.data();
-  v.num_components = int32_t(p.component_area.size());
-  v.fallback_start = p.fallback_start;
-  v.fallback_goal = p.fallback_goal;
-  return v;
+  return map_view_with(p, [](const auto& array) { return array.data(); });
 }
 
 PreparedMap prepare_map(const Map& map, int32_t grid_cells) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "maps/map.h"
+#include "maps/map_view.h"
 
 namespace hexnav {
 
@@ -52,8 +53,45 @@ struct PreparedMap {
 
 PreparedMap prepare_map(const Map& map, int32_t grid_cells = kDefaultGridCells);
 
-struct MapView;
-// Host pointers into `prepared` (env/map_view.h), valid while it lives.
+// The one description of how a MapView shows a PreparedMap: f(prepared
+// member, view member) for every array, a std::vector in PreparedMap and a
+// pointer in MapView, in this order (the device map bank packs them so).
+template <class F>
+void for_each_map_array(F&& f) {
+  f(&PreparedMap::triangles, &MapView::triangles);
+  f(&PreparedMap::area, &MapView::area);
+  f(&PreparedMap::centroid, &MapView::centroid);
+  f(&PreparedMap::cell_start, &MapView::cell_start);
+  f(&PreparedMap::cell_triangles, &MapView::cell_triangles);
+  f(&PreparedMap::centroid_cell_start, &MapView::centroid_cell_start);
+  f(&PreparedMap::centroid_cell_triangles, &MapView::centroid_cell_triangles);
+  f(&PreparedMap::free_triangles, &MapView::free_triangles);
+  f(&PreparedMap::free_area_cdf, &MapView::free_area_cdf);
+  f(&PreparedMap::free_area_guide, &MapView::free_area_guide);
+  f(&PreparedMap::free_component, &MapView::free_component);
+  f(&PreparedMap::component_first, &MapView::component_first);
+  f(&PreparedMap::component_cdf, &MapView::component_cdf);
+}
+
+// The view of `p` whose array pointers are pointer_of(array) for each array
+// of for_each_map_array, in its order (host pointers: view_of; device
+// pointers into a packed copy: the CUDA map bank); the scalars are copied
+// and the counts are the arrays' sizes.
+template <class PointerOf>
+MapView map_view_with(const PreparedMap& p, PointerOf&& pointer_of) {
+  MapView v;
+  for_each_map_array([&](auto prepared_member, auto view_member) { v.*view_member = pointer_of(p.*prepared_member); });
+  v.num_triangles = int32_t(p.triangles.size());
+  v.grid_cells = p.grid_cells;
+  v.free_guide_bits = p.free_guide_bits;
+  v.num_free = int32_t(p.free_triangles.size());
+  v.num_components = int32_t(p.component_area.size());
+  v.fallback_start = p.fallback_start;
+  v.fallback_goal = p.fallback_goal;
+  return v;
+}
+
+// Host pointers into `prepared`, valid while it lives.
 MapView view_of(const PreparedMap& prepared);
 
 }  // namespace hexnav

@@ -11,7 +11,7 @@
 
 #include "core/error.h"
 #include "env/batch_env.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "eval/protocol.h"
 #include "learn/checkpoint_files.h"
 #include "learn/learned_policy.h"
