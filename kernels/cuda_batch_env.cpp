@@ -445,19 +445,16 @@ class CudaBatchEnv final : public BatchEnv {
 
   // The observation kernels of the configuration's kind into `out`.
   void launch_observation(const ObserveInputs& in, const RasterStaticsView* raster, const ObservationOutputs& out) {
-    switch (m_config.obs) {
-      case ObsKind::none:
-        return;
-      case ObsKind::hex:
-        launch_hex_observation(in, m_config.hex, m_cell_order->d_order(), out.hex, m_stream);
-        return;
-      case ObsKind::tris:
-        launch_tris_observation(in, m_config.tris, out.tris, m_stream);
-        return;
-      case ObsKind::raster:
-        launch_raster_observation(in, raster, m_config.raster, m_config.task, out.raster, m_stream);
-        return;
-    }
+    visit_observation(m_settings, out,
+                      Overloaded{[&](const HexOutputs& o, const HexConfig& c) {
+                                   launch_hex_observation(in, c, m_cell_order->d_order(), o, m_stream);
+                                 },
+                                 [&](const TrisOutputs& o, const TrisConfig& c) {
+                                   launch_tris_observation(in, c, o, m_stream);
+                                 },
+                                 [&](const RasterOutputs& o, const RasterConfig& c) {
+                                   launch_raster_observation(in, raster, c, m_settings.task, o, m_stream);
+                                 }});
   }
 
   // Every environment starts its first episode of `seed` (the pool's maps

@@ -255,38 +255,12 @@ class CpuBatchEnv final : public BatchEnv {
   // Observations of n rows: map_of(i) gives row i's map view and raster statics.
   template <class MapOf>
   void observe_rows(int64_t n, const Vec2* x, const Vec2* g, const ObservationOutputs& out, const MapOf& map_of) {
-    switch (m_config.obs) {
-      case ObsKind::none:
-        return;
-      case ObsKind::hex: {
-        const HexConfig& c = m_config.hex;
-        parallel_for(n, m_threads, [&](int64_t e) {
-          thread_local HexScratch scratch;
-          const HexOutputs o = outputs_row(out.hex, c, e);
-          build_hex_observation(*map_of(e).first, x[e], g[e], c, scratch, o.E, o.tri_mask, o.centers, o.cell_mask,
-                                o.nav);
-        });
-        return;
-      }
-      case ObsKind::tris: {
-        const TrisConfig& c = m_config.tris;
-        parallel_for(n, m_threads, [&](int64_t e) {
-          thread_local TrisScratch scratch;
-          const TrisOutputs o = outputs_row(out.tris, c, e);
-          build_tris_observation(*map_of(e).first, x[e], g[e], c, scratch, o.T, o.mask, o.nav);
-        });
-        return;
-      }
-      case ObsKind::raster: {
-        const RasterConfig& c = m_config.raster;
-        parallel_for(n, m_threads, [&](int64_t e) {
-          const auto [view, raster] = map_of(e);
-          const RasterOutputs o = outputs_row(out.raster, c, e);
-          build_raster_observation(*view, *raster, x[e], g[e], c, m_config.task, o.global, o.local, o.nav);
-        });
-        return;
-      }
-    }
+    if (m_settings.kind == ObsKind::none) return;
+    parallel_for(n, m_threads, [&](int64_t e) {
+      thread_local ObsScratch scratch;
+      const auto [view, raster] = map_of(e);
+      build_observation(m_settings, out, e, *view, raster, x[e], g[e], scratch);
+    });
   }
 
   PoolView pool_view() const {

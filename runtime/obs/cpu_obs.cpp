@@ -271,4 +271,37 @@ void tris_kept_triangle_ids(const TrisScratch& scratch, const TrisConfig& c, int
   for (int32_t j = 0; j < c.n_max; ++j) triangle[j] = j < kept ? scratch.order[std::size_t(j)].id : -1;
 }
 
+void build_observation(const ObsSettings& s, const ObservationOutputs& out, int64_t row, const MapView& m,
+                       const RasterStatics* raster, Vec2 pos, Vec2 goal, ObsScratch& scratch, KeptTriangles* kept) {
+  visit_observation(
+      s, out,
+      Overloaded{[&](const HexOutputs& all, const HexConfig& c) {
+                   const HexOutputs o = outputs_row(all, c, row);
+                   build_hex_observation(m, pos, goal, c, scratch.hex, o.E, o.tri_mask, o.centers, o.cell_mask, o.nav);
+                   if (kept) {
+                     kept->triangle.resize(std::size_t(c.M) * std::size_t(c.K_cell));
+                     kept->cell.resize(std::size_t(c.M));
+                     hex_kept_triangle_ids(scratch.hex, c, kept->triangle.data(), kept->cell.data());
+                   }
+                 },
+                 [&](const TrisOutputs& all, const TrisConfig& c) {
+                   const TrisOutputs o = outputs_row(all, c, row);
+                   build_tris_observation(m, pos, goal, c, scratch.tris, o.T, o.mask, o.nav);
+                   if (kept) {
+                     kept->triangle.resize(std::size_t(c.n_max));
+                     kept->cell.clear();
+                     tris_kept_triangle_ids(scratch.tris, c, m.num_triangles, kept->triangle.data());
+                   }
+                 },
+                 [&](const RasterOutputs& all, const RasterConfig& c) {
+                   if (!raster) throw Error("build_observation: RASTER needs the map's static grids (raster is null)");
+                   const RasterOutputs o = outputs_row(all, c, row);
+                   build_raster_observation(m, *raster, pos, goal, c, s.task, o.global, o.local, o.nav);
+                   if (kept) {
+                     kept->triangle.clear();
+                     kept->cell.clear();
+                   }
+                 }});
+}
+
 }  // namespace hexnav

@@ -15,9 +15,11 @@
 #include <vector>
 
 #include "core/hex.h"
+#include "core/task.h"
 #include "core/vec2.h"
-#include "env/config.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
+#include "obs/obs_config.h"
+#include "obs/obs_layout.h"
 
 namespace hexnav {
 
@@ -156,5 +158,34 @@ void build_raster_observation(const MapView& m, const RasterStatics& statics, Ve
                               float* global,  // [4][G][G] occupancy, sdf, agent, goal
                               float* local,   // [4][P][P] the same channels over the ego crop
                               float* nav);    // [7] nav_features(..., sqrt(2) rho)
+
+// ------------------------------------------------------------- any kind
+
+// Working memory of every builder: one per thread, reused across calls.
+struct ObsScratch {
+  HexScratch hex;
+  TrisScratch tris;
+};
+
+// Which map triangles an observation kept (build_observation's optional
+// output, read from the builder's own selection).
+struct KeptTriangles {
+  // HEX [M][K_cell], TRIS [n_max]: the map triangle index of every row, in
+  // the order of `hexnav maps triangulate`; -1 where the mask is 0.
+  // RASTER: empty.
+  std::vector<int32_t> triangle;
+  // HEX [M]: the hex cell of every occupied row, {0, 0} past them; else empty.
+  std::vector<Axial> cell;
+};
+
+// The observation of s.kind (the one dispatch over the kinds for the CPU
+// builders): an agent at `pos` with goal `goal` on map `m`, into row `row`
+// of `out` (buffers laid out by observation_layout(s, rows)). `raster`:
+// the map's static grids, read by RASTER only (null for the other kinds).
+// `kept`, where given, receives the kept triangles; unasked, nothing is
+// computed for it. ObsKind::none writes nothing.
+void build_observation(const ObsSettings& s, const ObservationOutputs& out, int64_t row, const MapView& m,
+                       const RasterStatics* raster, Vec2 pos, Vec2 goal, ObsScratch& scratch,
+                       KeptTriangles* kept = nullptr);
 
 }  // namespace hexnav

@@ -8,17 +8,17 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <type_traits>
 #include <iostream>
 #include <memory>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "core/error.h"
 #include "core/hex.h"
 #include "cpu/embree_collider.h"
 #include "env/batch_env.h"
-#include "env/map_view.h"
+#include "maps/map_view.h"
 #include "env/random_policy.h"
 #include "env/step_logic.h"
 #include "geom/process.h"
@@ -116,154 +116,6 @@ void check_hex_slots(const HexConfig& hex) {
   }
 }
 
-// ------------------------------------------------------------ JSON output
-
-// 9 significant digits round-trip float32 (DESIGN section 4); negative zero
-// is written "-0.0" so that JSON readers keep its sign ("-0" reads as the
-// integer 0).
-void append_value(std::string* out, float v) {
-  if (!std::isfinite(v)) {
-    throw Error("the observation holds a non-finite value (" + number_text(v) + "), which JSON cannot hold");
-  }
-  if (v == 0.0f && std::signbit(v)) {
-    *out += "-0.0";
-    return;
-  }
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", double(v));
-  *out += buf;
-}
-void append_value(std::string* out, uint8_t v) { *out += v ? '1' : '0'; }
-void append_value(std::string* out, int32_t v) { *out += std::to_string(v); }
-
-// A row-major buffer of shape [d0][d1]...: the innermost dimension on one
-// line, each outer element on its own line.
-template <class T>
-void append_array(std::string* out, const T* data, const int64_t* shape, int rank, int level = 1) {
-  int64_t stride = 1;
-  for (int i = 1; i < rank; ++i) stride *= shape[i];
-  *out += '[';
-  for (int64_t i = 0; i < shape[0]; ++i) {
-    if (i) *out += rank > 1 ? ",\n" + std::string(std::size_t(level), ' ') : ", ";
-    if (rank == 1) {
-      append_value(out, data[i]);
-    } else {
-      append_array(out, data + i * stride, shape + 1, rank - 1, level + 1);
-    }
-  }
-  *out += ']';
-}
-
-template <class T>
-void append_field(std::string* out, const char* key, const std::vector<T>& data, std::vector<int64_t> shape,
-                  bool first = false) {
-  *out += first ? "{\"" : ",\n \"";
-  *out += key;
-  *out += "\": ";
-  append_array(out, data.data(), shape.data(), int(shape.size()));
-}
-
-// ------------------------------------------------------------ kept triangles
-
-// Which map triangles a HEX observation kept, found by matching each kept
-// feature row bit for bit against the features of the triangles of its cell,
-// recomputed with the shared formulas (obs/features.h): what the builder
-// wrote, not a second implementation of its selection. A row that matches
-// nothing (a builder bug) is counted in `unmatched`.
-struct HexKept {
-  std::vector<int32_t> triangle;  // [M][K] triangle index, -1 where tri_mask is 0
-  std::vector<Axial> cell;        // [M] cell of each occupied row (cell_mask 1)
-  int64_t unmatched = 0;          // kept rows matched to no triangle (or cells to no ring cell)
-};
-
-HexKept hex_kept_triangles(const MapView& m, Vec2 pos, Vec2 goal, const HexConfig& c, const float* E,
-                           const uint8_t* tri_mask, const float* centers, const uint8_t* cell_mask) {
-  const int32_t R = c.R, M = c.M, K = c.K_cell, side = 2 * R + 1;
-  const float s = c.s;
-  const EgoFrame frame = ego_frame_of(pos, goal);
-  HexKept out;
-  out.triangle.assign(std::size_t(M) * K, -1);
-  out.cell.assign(std::size_t(M), Axial{});
-
-  std::vector<std::vector<int32_t>> in_box(std::size_t(side) * side);
-  for (int32_t t = 0; t < m.num_triangles; ++t) {
-    const Axial h = hex_cell_of(to_ego(frame, m.centroid[t]), s);
-    if (hex_distance(h) <= R) in_box[std::size_t(h.r + R) * side + (h.q + R)].push_back(t);
-  }
-  // the ring's cells by the bits of their centre feature, as `centers` holds it
-  const auto bits_of = [](float x, float y) {
-    uint32_t bx = 0, by = 0;
-    std::memcpy(&bx, &x, sizeof bx);
-    std::memcpy(&by, &y, sizeof by);
-    return uint64_t(bx) << 32 | by;
-  };
-  std::unordered_map<uint64_t, Axial> cell_of_center;
-  for (int32_t i = 0; i < hex_cell_count(R); ++i) {
-    const Axial h = hex_cell_at(i, R);
-    const Vec2 cf = hex_center_feature(h, s);
-    cell_of_center.emplace(bits_of(cf.x, cf.y), h);
-  }
-  float f[kTriangleFeatures];
-  for (int32_t row = 0; row < M; ++row) {
-    if (!cell_mask[row]) continue;
-    const auto it = cell_of_center.find(bits_of(centers[2 * row], centers[2 * row + 1]));
-    int32_t box = -1;
-    if (it != cell_of_center.end()) {
-      box = (it->second.r + R) * side + (it->second.q + R);
-      out.cell[std::size_t(row)] = it->second;
-    }
-    for (int32_t j = 0; j < K; ++j) {
-      if (!tri_mask[std::size_t(row) * K + j]) continue;
-      const float* e = E + (std::size_t(row) * K + j) * kTriangleFeatures;
-      int32_t found = -1;
-      if (box >= 0) {
-        const Vec2 origin = hex_center(out.cell[std::size_t(row)], s);
-        for (int32_t t : in_box[std::size_t(box)]) {
-          triangle_features(frame, m.triangles[t], m.area[t], to_ego(frame, m.centroid[t]), origin, s, f);
-          if (std::memcmp(f, e, sizeof f) == 0) {
-            found = t;
-            break;
-          }
-        }
-      }
-      if (found < 0) ++out.unmatched;
-      out.triangle[std::size_t(row) * K + j] = found;
-    }
-  }
-  return out;
-}
-
-// The same for TRIS: features relative to the agent, matched over every triangle.
-std::vector<int32_t> tris_kept_triangles(const MapView& m, Vec2 pos, Vec2 goal, const TrisConfig& c,
-                                         const float* T, const uint8_t* mask, int64_t* unmatched) {
-  const EgoFrame frame = ego_frame_of(pos, goal);
-  std::unordered_map<std::string, int32_t> by_features;
-  float f[kTriangleFeatures];
-  for (int32_t t = m.num_triangles - 1; t >= 0; --t) {  // the lower index wins a (degenerate) tie
-    triangle_features(frame, m.triangles[t], m.area[t], to_ego(frame, m.centroid[t]), Vec2{0.0f, 0.0f}, c.s, f);
-    by_features[std::string(reinterpret_cast<const char*>(f), sizeof f)] = t;
-  }
-  std::vector<int32_t> out(std::size_t(c.n_max), -1);
-  for (int32_t j = 0; j < c.n_max; ++j) {
-    if (!mask[j]) continue;
-    const auto it = by_features.find(
-        std::string(reinterpret_cast<const char*>(T + std::size_t(j) * kTriangleFeatures), sizeof f));
-    if (it == by_features.end()) {
-      ++*unmatched;
-    } else {
-      out[std::size_t(j)] = it->second;
-    }
-  }
-  return out;
-}
-
-void warn_unmatched(const char* command, int64_t unmatched) {
-  if (unmatched > 0) {
-    std::cerr << "hexnav " << command << ": warning: " << unmatched
-              << " kept observation rows match no map triangle (their index is -1)\n";
-  }
-}
-
 // ------------------------------------------------------------ observe
 
 struct ObserveOptions {
@@ -276,61 +128,85 @@ struct ObserveOptions {
   bool indices = false;
 };
 
+// JSON with float32 numbers: a float prints with the fewest digits that read
+// back to it, negative zero as -0.0 (its sign kept), in insertion order.
+using FloatJson = nlohmann::basic_json<nlohmann::ordered_map, std::vector, std::string, bool, std::int64_t,
+                                       std::uint64_t, float>;
+
+template <class T>
+FloatJson json_value(T v) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(v)) {
+      throw Error("the observation holds a non-finite value (" + number_text(v) + "), which JSON cannot hold");
+    }
+    return FloatJson(v);
+  } else {
+    return FloatJson(std::int64_t(v));
+  }
+}
+
+// A row-major array of shape [shape[0]][shape[1]]... as nested JSON arrays.
+template <class T>
+FloatJson json_array(const T* data, const int64_t* shape, std::size_t rank) {
+  FloatJson out = FloatJson::array();
+  int64_t stride = 1;
+  for (std::size_t i = 1; i < rank; ++i) stride *= shape[i];
+  for (int64_t i = 0; i < shape[0]; ++i) {
+    out.push_back(rank == 1 ? json_value(data[i]) : json_array(data + i * stride, shape + 1, rank - 1));
+  }
+  return out;
+}
+
+// One observation row (the buffer's leading dimension, 1, dropped).
+FloatJson json_of_row(const BufferView& b) {
+  const int64_t* row_shape = b.shape.data() + 1;
+  const std::size_t rank = b.shape.size() - 1;
+  switch (b.dtype) {
+    case DType::float32: return json_array(static_cast<const float*>(b.data), row_shape, rank);
+    case DType::uint8: return json_array(static_cast<const uint8_t*>(b.data), row_shape, rank);
+    case DType::int32: return json_array(static_cast<const int32_t*>(b.data), row_shape, rank);
+    case DType::uint32: return json_array(static_cast<const uint32_t*>(b.data), row_shape, rank);
+  }
+  return {};
+}
+
 int run_observe(const ObserveOptions& o) {
   const Map map = load_map(o.map_file);
   const PreparedMap prepared = prepare_map(map);
   const MapView view = view_of(prepared);
   const Vec2 pos{o.agent[0], o.agent[1]}, goal{o.goal[0], o.goal[1]};
-  std::string out;
-  int64_t unmatched = 0;
-  if (o.obs == "hex") {
-    const HexConfig& c = o.hex;
-    const int64_t M = c.M, K = c.K_cell;
-    std::vector<float> E(static_cast<std::size_t>(M * K * kTriangleFeatures));
-    std::vector<float> centers(static_cast<std::size_t>(M * 2)), nav(kNavFeatures);
-    std::vector<uint8_t> tri_mask(static_cast<std::size_t>(M * K)), cell_mask(static_cast<std::size_t>(M));
-    HexScratch scratch;
-    build_hex_observation(view, pos, goal, c, scratch, E.data(), tri_mask.data(), centers.data(), cell_mask.data(),
-                          nav.data());
-    append_field(&out, "E", E, {M, K, kTriangleFeatures}, true);
-    append_field(&out, "tri_mask", tri_mask, {M, K});
-    append_field(&out, "centers", centers, {M, 2});
-    append_field(&out, "cell_mask", cell_mask, {M});
-    append_field(&out, "nav", nav, {kNavFeatures});
-    if (o.indices) {
-      const HexKept kept =
-          hex_kept_triangles(view, pos, goal, c, E.data(), tri_mask.data(), centers.data(), cell_mask.data());
-      unmatched = kept.unmatched;
-      append_field(&out, "tri_index", kept.triangle, {M, K});
-    }
-  } else if (o.obs == "tris") {
-    TrisConfig c = o.tris;
-    c.s = o.hex.s;
-    const int64_t N = c.n_max;
-    std::vector<float> T(static_cast<std::size_t>(N * kTriangleFeatures)), nav(kNavFeatures);
-    std::vector<uint8_t> mask(static_cast<std::size_t>(N));
-    TrisScratch scratch;
-    build_tris_observation(view, pos, goal, c, scratch, T.data(), mask.data(), nav.data());
-    append_field(&out, "T", T, {N, kTriangleFeatures}, true);
-    append_field(&out, "mask", mask, {N});
-    append_field(&out, "nav", nav, {kNavFeatures});
-    if (o.indices) {
-      append_field(&out, "index", tris_kept_triangles(view, pos, goal, c, T.data(), mask.data(), &unmatched), {N});
-    }
-  } else {
-    const RasterConfig& c = o.raster;
-    const int64_t G = c.G, P = c.P;
-    const RasterStatics statics = compute_raster_statics(view, c);
-    std::vector<float> global(static_cast<std::size_t>(4 * G * G)), local(static_cast<std::size_t>(4 * P * P));
-    std::vector<float> nav(kNavFeatures);
-    build_raster_observation(view, statics, pos, goal, c, TaskConfig{}, global.data(), local.data(), nav.data());
-    append_field(&out, "global", global, {4, G, G}, true);
-    append_field(&out, "local", local, {4, P, P});
-    append_field(&out, "nav", nav, {kNavFeatures});
+  ObsSettings settings;
+  settings.kind = o.obs == "hex" ? ObsKind::hex : o.obs == "tris" ? ObsKind::tris : ObsKind::raster;
+  settings.hex = o.hex;
+  settings.tris = o.tris;
+  settings.tris.s = o.hex.s;  // --s is HEX's cell size and TRIS's feature scale
+  settings.raster = o.raster;
+
+  // one row of every buffer of the kind's layout
+  std::vector<BufferView> buffers = observation_layout(settings, 1);
+  std::vector<std::vector<uint8_t>> storage(buffers.size());
+  for (std::size_t i = 0; i < buffers.size(); ++i) {
+    storage[i].resize(std::size_t(buffers[i].bytes()));
+    buffers[i].data = storage[i].data();
   }
-  out += "}\n";
-  std::cout << out;
-  warn_unmatched("observe", unmatched);
+  std::unique_ptr<RasterStatics> statics;
+  if (settings.kind == ObsKind::raster) statics = std::make_unique<RasterStatics>(compute_raster_statics(view, o.raster));
+  ObsScratch scratch;
+  KeptTriangles kept;
+  build_observation(settings, bind_observation_outputs(settings, buffers), 0, view, statics.get(), pos, goal, scratch,
+                    o.indices ? &kept : nullptr);
+
+  FloatJson out = FloatJson::object();
+  for (const BufferView& b : buffers) out[b.name.substr(b.name.find('/') + 1)] = json_of_row(b);
+  if (o.indices) {
+    // the kept triangles, shaped as the mask of their rows
+    const std::string mask = settings.kind == ObsKind::hex ? "tri_mask" : "mask";
+    const BufferView& m = *std::find_if(buffers.begin(), buffers.end(),
+                                        [&](const BufferView& b) { return b.name == "obs/" + mask; });
+    out[settings.kind == ObsKind::hex ? "tri_index" : "index"] =
+        json_array(kept.triangle.data(), m.shape.data() + 1, m.shape.size() - 1);
+  }
+  std::cout << out.dump() << "\n";
   return kExitOk;
 }
 
@@ -533,7 +409,7 @@ struct Episode {
   std::string outcome;     // success, collision or truncation
   Vec2 rejected;           // collision: the proposal that was blocked
   std::vector<uint8_t> cell_mask;  // [M] of the first observation
-  HexKept kept;                    // of the first observation
+  KeptTriangles kept;              // of the first observation
 };
 
 template <class T>
@@ -559,12 +435,19 @@ Episode run_episode(const RolloutOptions& o, const std::shared_ptr<const Map>& m
   ep.goal = buffer_data<Vec2>(*env, "state/goal")[0];
   ep.path.push_back(ep.start);
   {
+    // the first observation again, on the CPU builders, asking which triangles they kept
     const PreparedMap prepared = prepare_map(*map);
-    const uint8_t* cell_mask = buffer_data<uint8_t>(*env, "obs/cell_mask");
-    ep.cell_mask.assign(cell_mask, cell_mask + o.hex.M);
-    ep.kept = hex_kept_triangles(view_of(prepared), ep.start, ep.goal, o.hex, buffer_data<float>(*env, "obs/E"),
-                                 buffer_data<uint8_t>(*env, "obs/tri_mask"), buffer_data<float>(*env, "obs/centers"),
-                                 cell_mask);
+    const ObsSettings settings = obs_settings_of(c);
+    std::vector<BufferView> buffers = observation_layout(settings, 1);
+    std::vector<std::vector<uint8_t>> storage(buffers.size());
+    for (std::size_t i = 0; i < buffers.size(); ++i) {
+      storage[i].resize(std::size_t(buffers[i].bytes()));
+      buffers[i].data = storage[i].data();
+    }
+    const ObservationOutputs out = bind_observation_outputs(settings, buffers);
+    ObsScratch scratch;
+    build_observation(settings, out, 0, view_of(prepared), nullptr, ep.start, ep.goal, scratch, &ep.kept);
+    ep.cell_mask.assign(out.hex.cell_mask, out.hex.cell_mask + o.hex.M);
   }
   for (int t = 0; t < o.steps; ++t) {
     const Vec2 a = o.policy == "random" ? random_action(o.seed_env, 0, uint32_t(t)) : straight_action();
@@ -730,7 +613,6 @@ int run_rollout(const RolloutOptions& o) {
     what = o.generator + " seed " + std::to_string(o.seed) + " (" + o.budget + ")";
   }
   const Episode ep = run_episode(o, map);
-  warn_unmatched("rollout", ep.kept.unmatched);
   const std::string result = std::to_string(ep.steps) + (ep.steps == 1 ? " step, " : " steps, ") + ep.outcome;
   const Image image = rollout_image(*map, ep, o, "policy " + o.policy + ", seed-env " + std::to_string(o.seed_env) +
                                                      ": " + result);
