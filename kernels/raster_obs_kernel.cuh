@@ -7,7 +7,7 @@
 
 #include <cstdint>
 
-#include "env/step_logic.h"
+#include "core/vec2.h"
 #include "obs/features.h"
 #include "observe.h"
 

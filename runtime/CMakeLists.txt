@@ -1,4 +1,7 @@
-# The host library, one static library per layer (DESIGN section 1).
+# The host library, one static library per layer (DESIGN section 1). Each
+# target links the libraries whose headers its files include; the layers'
+# order (core < geom < maps < obs < env < backends < learn/eval < front
+# ends) is checked by tests/check_layers.py.
 
 # core: header-only, host-device (math, RNG, predicates, hex lattice).
 add_library(hexnav_core INTERFACE)
@@ -18,13 +21,14 @@ target_link_libraries(hexnav_maps PUBLIC hexnav_geom PRIVATE hexnav_flags nlohma
 # render: a small software rasteriser for map pictures, PNG through stb_image_write.
 file(GLOB hexnav_render_sources CONFIGURE_DEPENDS render/*.cpp)
 add_library(hexnav_render STATIC ${hexnav_render_sources})
-target_link_libraries(hexnav_render PUBLIC hexnav_maps PRIVATE hexnav_flags hexnav_stb)
+target_link_libraries(hexnav_render PUBLIC hexnav_core hexnav_maps PRIVATE hexnav_flags hexnav_stb)
 
 # cpu: the CPU backend, with its collision queries (Embree 3 finds candidates,
 # the shared predicate decides). Embree stays private to this library.
 file(GLOB hexnav_cpu_sources CONFIGURE_DEPENDS cpu/*.cpp)
 add_library(hexnav_cpu STATIC ${hexnav_cpu_sources})
-target_link_libraries(hexnav_cpu PUBLIC hexnav_env hexnav_obs PRIVATE hexnav_flags embree)
+target_link_libraries(hexnav_cpu PUBLIC hexnav_core hexnav_geom hexnav_maps hexnav_obs hexnav_env
+                      PRIVATE hexnav_flags embree)
 
 # obs: the CPU observation builders (HEX, TRIS, RASTER). -fno-trapping-math
 # lets GCC if-convert the SoA loops (hex rounding, clamps, markers) and
@@ -34,7 +38,8 @@ target_link_libraries(hexnav_cpu PUBLIC hexnav_env hexnav_obs PRIVATE hexnav_fla
 # fuzzers, has its own cost model).
 file(GLOB hexnav_obs_sources CONFIGURE_DEPENDS obs/*.cpp)
 add_library(hexnav_obs STATIC ${hexnav_obs_sources})
-target_link_libraries(hexnav_obs PUBLIC hexnav_maps PRIVATE hexnav_flags)
+# obs includes core, geom and maps headers (below it: tests/check_layers.py)
+target_link_libraries(hexnav_obs PUBLIC hexnav_core hexnav_geom hexnav_maps PRIVATE hexnav_flags)
 target_compile_options(hexnav_obs PRIVATE
   $<$<COMPILE_LANGUAGE:CXX>:-fno-trapping-math -fno-math-errno -ftree-vectorize>
   $<$<AND:$<COMPILE_LANGUAGE:CXX>,$<CXX_COMPILER_ID:GNU>>:-fvect-cost-model=dynamic>)
@@ -43,11 +48,11 @@ target_compile_options(hexnav_obs PRIVATE
 find_package(OpenMP REQUIRED)
 file(GLOB hexnav_env_sources CONFIGURE_DEPENDS env/*.cpp)
 add_library(hexnav_env STATIC ${hexnav_env_sources})
-target_link_libraries(hexnav_env PUBLIC hexnav_maps hexnav_obs OpenMP::OpenMP_CXX PRIVATE hexnav_flags)
+target_link_libraries(hexnav_env PUBLIC hexnav_core hexnav_maps hexnav_obs OpenMP::OpenMP_CXX PRIVATE hexnav_flags)
 
 # runtime: make_batch_env, which picks the CPU or the CUDA backend at run time.
 add_library(hexnav_runtime STATIC backend/make_batch_env.cpp)
-target_link_libraries(hexnav_runtime PUBLIC hexnav_cpu hexnav_env PRIVATE hexnav_flags)
+target_link_libraries(hexnav_runtime PUBLIC hexnav_core hexnav_cpu hexnav_env PRIVATE hexnav_flags)
 if(HEXNAV_CUDA)
   target_link_libraries(hexnav_runtime PUBLIC hexnav_kernels)
   target_compile_definitions(hexnav_runtime PRIVATE HEXNAV_WITH_CUDA)
@@ -63,8 +68,8 @@ if(HEXNAV_TORCH)
   file(GLOB hexnav_learn_sources CONFIGURE_DEPENDS learn/*.cpp)
   add_library(hexnav_learn STATIC ${hexnav_learn_sources})
   target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_runtime hexnav_eval
-                        PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
+  target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_core hexnav_maps hexnav_obs hexnav_env
+                        hexnav_runtime hexnav_eval PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
 
   # Data-parallel training (learn/distributed.cpp, the only file that sees
   # c10d): LibTorch built with USE_DISTRIBUTED and USE_C10D_GLOO, and Gloo's
@@ -124,7 +129,7 @@ endif()
 # eval/exact_cgal.cpp.
 file(GLOB hexnav_eval_sources CONFIGURE_DEPENDS eval/*.cpp)
 add_library(hexnav_eval STATIC ${hexnav_eval_sources})
-target_link_libraries(hexnav_eval PUBLIC hexnav_maps hexnav_runtime
+target_link_libraries(hexnav_eval PUBLIC hexnav_core hexnav_geom hexnav_maps hexnav_env hexnav_runtime
                       PRIVATE hexnav_flags hexnav_render OpenMP::OpenMP_CXX CGAL::CGAL nlohmann_json::nlohmann_json)
 if(HEXNAV_CUDA)
   # eval/device_copy.cpp reads the CUDA backend's buffers back

@@ -23,6 +23,16 @@ add_dependencies(hexnav_tests hexnav_trajectory_hashes)
 target_compile_definitions(hexnav_tests PRIVATE HEXNAV_CLI="$<TARGET_FILE:hexnav>")
 add_dependencies(hexnav_tests hexnav)
 
+# The layers (tests/check_layers.py): no file includes a header of a higher
+# layer; and the checker itself reports an upward include in a scratch tree.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME layers_include_only_lower_layers
+           COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
+  add_test(NAME layers_checker_reports_an_upward_include
+           COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py --self-test)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${Catch2_DIR})
 include(Catch)
 catch_discover_tests(hexnav_tests)

@@ -33,6 +33,15 @@ struct EgoFrame {
   float cos_theta = 1, sin_theta = 0;
 };
 
+// The ego frame at agent x toward goal g, and |g - x| in *length where
+// given; requires g != x (the caller checks the length where it may be 0).
+HEXNAV_HD EgoFrame ego_frame_of(Vec2 x, Vec2 g, float* length = nullptr) {
+  const float dx = g.x - x.x, dy = g.y - x.y;
+  const float L = sqrtf(dx * dx + dy * dy);
+  if (length) *length = L;
+  return {x, dx / L, dy / L};
+}
+
 // p_ego = R^T (p - x)
 HEXNAV_HD Vec2 to_ego(const EgoFrame& f, Vec2 p) {
   const Vec2 d = p - f.origin;

@@ -2,7 +2,7 @@
 // Collision queries on the CPU (DESIGN sections 2 and 7). Embree 3's BVH over
 // the obstacle triangles only finds candidates; the shared predicate
 // segment_meets_triangle (core/predicates.h) decides, so the CPU backend
-// takes exactly the decision of segment_blocked_grid (env/map_view.h), the
+// takes exactly the decision of segment_blocked_grid (maps/map_view.h), the
 // CUDA backend's path. Plain C++: no Embree type appears here.
 #include <cstdint>
 #include <memory>

@@ -224,14 +224,6 @@ HEXNAV_HD StartGoal sample_start_goal(const MapView& m, const RngStream& rng, ui
 
 // ------------------------------------------------------------------ step
 
-// The ego frame at agent x toward goal g; requires g != x.
-HEXNAV_HD EgoFrame ego_frame_of(Vec2 x, Vec2 g, float* length = nullptr) {
-  const float dx = g.x - x.x, dy = g.y - x.y;
-  const float L = sqrtf(dx * dx + dy * dy);
-  if (length) *length = L;
-  return {x, dx / L, dy / L};
-}
-
 // What a step did to an episode, written per environment and step as data
 // (the "outcome" buffer): the curriculum, the statistics and the front ends
 // read it, never the reward.

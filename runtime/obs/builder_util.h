@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "core/error.h"
-#include "env/step_logic.h"
+#include "core/vec2.h"
 #include "obs/cpu_obs.h"
 #include "obs/simd.h"
 
