@@ -536,9 +536,9 @@ TEST_CASE("the clearance check's fast path and its GEOS path agree", "[geom]") {
   for (std::size_t m = 0; m < maps.size(); ++m) {
     INFO("map " << m);
     ProcessedGeometry g = process_obstacles(maps[m], "m");
-    const bool fast = free_space_has_clearance(g, kSamplerClearance);
+    const bool fast = free_space_has_clearance(g, kDefaultSamplerClearance);
     g.free_triangles.clear();
-    CHECK(free_space_has_clearance(g, kSamplerClearance) == fast);
+    CHECK(free_space_has_clearance(g, kDefaultSamplerClearance) == fast);
   }
 }
 

@@ -115,8 +115,8 @@ TEST_CASE("the fallback pair is two distinct points at the sampler's clearance",
   REQUIRE(v.num_free == int32_t(p.free_triangles.size()));
   REQUIRE(v.cell_start == p.cell_start.data());
   REQUIRE_FALSE(p.fallback_start == p.fallback_goal);
-  REQUIRE(hexnav::has_clearance(v, p.fallback_start, float(hexnav::kSamplerClearance)));
-  REQUIRE(hexnav::has_clearance(v, p.fallback_goal, float(hexnav::kSamplerClearance)));
+  REQUIRE(hexnav::has_clearance(v, p.fallback_start, float(hexnav::kDefaultSamplerClearance)));
+  REQUIRE(hexnav::has_clearance(v, p.fallback_goal, float(hexnav::kDefaultSamplerClearance)));
 }
 
 namespace {
@@ -141,7 +141,7 @@ bool clear_of_every_triangle(const PreparedMap& p, hexnav::Vec2 q, float clearan
 TEST_CASE("has_clearance agrees with the distance to every triangle near obstacles and away from them", "[maps][prepared]") {
   const PreparedMap p = hexnav::prepare_map(hexnav::generate_map("forest", 3, hexnav::parse_budget("complex")));
   const hexnav::MapView v = hexnav::view_of(p);
-  const float clearance = float(hexnav::kSamplerClearance);
+  const float clearance = float(hexnav::kDefaultSamplerClearance);
   auto reference = [&](hexnav::Vec2 q) { return clear_of_every_triangle(p, q, clearance); };
   uint64_t state = 5;
   auto uniform = [&]() {

@@ -22,7 +22,7 @@ StepParams step_params_of(const EnvConfig& c, uint64_t seed) {
   sp.alpha = c.task.alpha;
   sp.epsilon = c.task.epsilon;
   sp.t_max = c.task.t_max;
-  sp.clearance = c.task.alpha / 4.0f;
+  sp.clearance = sampler_clearance(c.task);
   sp.tries_per_level = c.reset.tries_per_level;
   sp.fixed_difficulty = c.reset.fixed_difficulty;
   sp.no_sight_probability = c.reset.no_sight_probability;

@@ -25,7 +25,7 @@ int32_t thread_count(int32_t requested) {
 // A prepared map with what the configuration's observation needs beside it.
 StoredMap stored_map_of(const Map& map, const EnvConfig& config) {
   StoredMap s;
-  s.map = std::make_shared<const PreparedMap>(prepare_map(map));
+  s.map = std::make_shared<const PreparedMap>(prepare_map(map, kDefaultGridCells, sampler_clearance(config.task)));
   if (config.obs == ObsKind::raster) {
     s.raster = std::make_shared<const RasterStatics>(compute_raster_statics(view_of(*s.map), config.raster));
   }

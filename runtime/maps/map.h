@@ -2,14 +2,10 @@
 #include <string>
 #include <vector>
 
+#include "core/task.h"
 #include "geom/process.h"
 
 namespace hexnav {
-
-// Clearance in world units that the reset sampler keeps from obstacles and
-// from the border of D: the default alpha/4 (DESIGN section 2). make_map
-// rejects a map whose free space has no room at this clearance.
-constexpr double kSamplerClearance = 0.0075;
 
 // A map: obstacle polygons inside D = [0,1]^2 as the simulator holds them,
 // with their triangulations. Built only through make_map (or the loaders and
@@ -20,8 +16,11 @@ struct Map {
 };
 
 // Validates and processes raw polygons into a Map; `where` names the source
-// in error messages (a file name, "generator forest seed 3").
-Map make_map(const std::vector<Polygon>& raw_obstacles, const std::string& where,
-             std::string meta_json = "{}");
+// in error messages (a file name, "generator forest seed 3"). Rejects a map
+// whose free space has no room at `clearance` (world units; default: the
+// default task's sampler clearance, alpha / 4, core/task.h) from the
+// obstacles and the border of D, naming that clearance.
+Map make_map(const std::vector<Polygon>& raw_obstacles, const std::string& where, std::string meta_json = "{}",
+             double clearance = kDefaultSamplerClearance);
 
 }  // namespace hexnav

@@ -84,7 +84,7 @@ MapView view_of(const PreparedMap& p) {
   return map_view_with(p, [](const auto& array) { return array.data(); });
 }
 
-PreparedMap prepare_map(const Map& map, int32_t grid_cells) {
+PreparedMap prepare_map(const Map& map, int32_t grid_cells, float sampler_clearance) {
   // 4096^2 cells of int32 offsets is already 64 MiB per map.
   if (grid_cells < 1 || grid_cells > 4096) {
     throw Error("prepare_map: grid_cells = " + std::to_string(grid_cells) + " is outside [1, 4096]");
@@ -178,9 +178,9 @@ PreparedMap prepare_map(const Map& map, int32_t grid_cells) {
                                        float(k) / float(std::size_t(1) << p.free_guide_bits));
   }
 
-  if (!find_fallback_pair(view_of(p), float(kSamplerClearance), &p.fallback_start, &p.fallback_goal)) {
+  if (!find_fallback_pair(view_of(p), sampler_clearance, &p.fallback_start, &p.fallback_goal)) {
     char clearance[32];
-    std::snprintf(clearance, sizeof clearance, "%g", kSamplerClearance);
+    std::snprintf(clearance, sizeof clearance, "%g", double(sampler_clearance));
     throw Error(std::string("prepare_map: no two points of one connected component of the free space lie at the "
                             "sampler's clearance ") +
                 clearance + " from the obstacles and the border of D");

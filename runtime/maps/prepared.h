@@ -45,13 +45,17 @@ struct PreparedMap {
   // draw costs one dependent load rather than a binary search's log2(F)
   int32_t free_guide_bits = 0;
   std::vector<int32_t> free_area_guide;
-  // Two distinct points of one component at clearance kSamplerClearance,
-  // found by a deterministic search (free triangle centroids, then a fine
-  // lattice): the reset sampler's last resort. prepare_map throws if none exist.
+  // Two distinct points of one component at the sampler's clearance (the
+  // one prepare_map was given), found by a deterministic search (free
+  // triangle centroids, then a fine lattice): the reset sampler's last
+  // resort. prepare_map throws, naming the clearance, if none exist.
   Vec2 fallback_start, fallback_goal;
 };
 
-PreparedMap prepare_map(const Map& map, int32_t grid_cells = kDefaultGridCells);
+// `sampler_clearance`: the reset sampler's (sampler_clearance(task) of the
+// environment's task; default: the default task's).
+PreparedMap prepare_map(const Map& map, int32_t grid_cells = kDefaultGridCells,
+                        float sampler_clearance = float(kDefaultSamplerClearance));
 
 // The one description of how a MapView shows a PreparedMap: f(prepared
 // member, view member) for every array, a std::vector in PreparedMap and a
