@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "device/launch.cuh"
+#include "device/warp_scan.cuh"
 #include "env/batch_logic.h"
 #include "env_step.h"
 
@@ -92,9 +93,6 @@ __global__ void publish_env_state_error_kernel(EnvArrays s, StepDeviceState st) 
   publish_env_state_error(s, st, /*from_observe=*/1);
 }
 
-constexpr int32_t kWarpSize = 32;
-constexpr unsigned kAllLanes = 0xffffffffu;
-
 // The curriculum update and the pool head, between the step and the resets
 // (DESIGN section 2: episodes finish, the curriculum updates, then the
 // resets draw t), for the n resets of reset_list. One thread. The counters
@@ -132,11 +130,7 @@ __device__ inline int32_t gather_resets(const StepDeviceState& st, int32_t block
   for (int32_t base = 0; base < blocks; base += kStepThreads) {
     const int32_t b = base + int32_t(threadIdx.x);
     const int32_t count = b < blocks ? __ldcg(st.block_reset_count + b) : 0;
-    int32_t end = count;  // inclusive scan over the warp, then over the warps
-    for (int32_t d = 1; d < kWarpSize; d <<= 1) {
-      const int32_t v = __shfl_up_sync(kAllLanes, end, d);
-      if (lane >= d) end += v;
-    }
+    int32_t end = warp_inclusive_sum(count, lane);  // over the warp, then over the warps below
     if (lane == kWarpSize - 1) warp_sums[warp] = end;
     __syncthreads();
     int32_t chunk = 0;
@@ -285,11 +279,7 @@ __device__ inline int32_t group_first_blocked(const MapView& m, bool candidate, 
   const bool inside = candidate && segment_inside_domain(mine.start, mine.goal);
   const unsigned outside = __ballot_sync(kAllLanes, candidate && !inside);  // leaving D is blocked
   const int32_t rows = inside ? SegmentCells(mine.start, mine.goal, m.grid_cells).rows() : 0;
-  int32_t end = rows;  // inclusive prefix sum of the rows over the warp, then over the group
-  for (int32_t d = 1; d < kWarpSize; d <<= 1) {
-    const int32_t v = __shfl_up_sync(kAllLanes, end, d);
-    if (lane >= d) end += v;
-  }
+  int32_t end = warp_inclusive_sum(rows, lane);  // inclusive prefix sum over the warp, then over the group
   if (lane == kWarpSize - 1) sh.warp_rows[warp] = end;
   if (lane == 0) {
     sh.hits[0][warp] = 0;
