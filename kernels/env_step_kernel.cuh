@@ -364,8 +364,9 @@ __device__ inline StartGoal sample_start_goal_group(const MapView& m, const RngS
 }
 
 // The warps per reset for n resets on a grid of `warps` resident warps:
-// the most (up to a block) that still give every reset its own group.
-// Wider groups that wait for a free slot were slower (runs 17 and 18).
+// the most (up to a block) that still give every reset its own group: a
+// reset waiting for a free slot costs more than a narrower group
+// (perf/RESULTS.md, "Moved from code comments").
 __device__ inline int32_t reset_group_warps(int32_t n, int32_t warps) {
   for (int32_t w = kResetWarps; w > 1; w /= 2) {
     if (int64_t(n) * w <= int64_t(warps)) return w;

@@ -160,11 +160,9 @@ struct EmbreeCollider::Impl {
 
   // One occlusion ray from p to q (t in [0, 1]). Chosen over rtcPointQuery
   // (a sphere around the midpoint, radius |q - p|/2 plus the pad): the ray
-  // visits only the boxes along the segment, the sphere every box near it.
-  // Measured on 0.03-long steps at the complex budget: on sparse forest and
-  // ruins maps the two are within noise of each other (25-65 ns), on denser
-  // maps (office, maze, teotihuacan, dungeon) point queries are 20-50 %
-  // slower (50-115 ns against 40-80 ns).
+  // visits only the boxes along the segment, the sphere every box near it,
+  // which costs more on dense maps (perf/RESULTS.md, "Moved from code
+  // comments").
   bool obstacle_meets(Vec2 p, Vec2 q) const {
     SegmentQuery query;
     rtcInitIntersectContext(&query.context);
