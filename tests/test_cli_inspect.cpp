@@ -1,5 +1,5 @@
 // `hexnav observe`, `hexnav collide` and `hexnav rollout` (samples/hexnav/
-// inspect_commands.cpp), run as the built program on a small map written to
+// observe_command.cpp, collide_command.cpp, rollout_command.cpp), run as the built program on a small map written to
 // a temporary directory: their output is compared with the library calls it
 // stands for (build_*_observation, EmbreeCollider), and their error paths
 // must exit non-zero with a message on stderr.

@@ -244,16 +244,23 @@ struct StepOutcome {
   Outcome outcome;
 };
 
+// Where an action would take an agent at x with goal g, before the
+// collision test: the ego-frame action clipped to [-1, 1]^2, rotated into
+// the world and scaled by alpha (step length per unit action).
+HEXNAV_HD Vec2 proposed_move(Vec2 x, Vec2 g, Vec2 action, float alpha) {
+  const EgoFrame f = ego_frame_of(x, g);
+  const Vec2 a{clampf(action.x, -1.0f, 1.0f), clampf(action.y, -1.0f, 1.0f)};
+  const Vec2 aw = rotate_from_ego(f, a);
+  return {x.x + alpha * aw.x, x.y + alpha * aw.y};
+}
+
 // One environment's step. `action` is in the ego frame, already checked to
 // be finite; it is clipped to [-1, 1]^2 here. `step_count` is the count
 // after this step.
 template <class Blocked>
 HEXNAV_HD StepOutcome step_one(Vec2 x, Vec2 g, Vec2 action, int32_t step_count, const StepParams& sp,
                                const Blocked& blocked) {
-  const EgoFrame f = ego_frame_of(x, g);
-  const Vec2 a{clampf(action.x, -1.0f, 1.0f), clampf(action.y, -1.0f, 1.0f)};
-  const Vec2 aw = rotate_from_ego(f, a);
-  const Vec2 proposal{x.x + sp.alpha * aw.x, x.y + sp.alpha * aw.y};
+  const Vec2 proposal = proposed_move(x, g, action, sp.alpha);
   const bool collided = blocked(x, proposal);
   bool success = false;
   if (!collided) {

@@ -6,11 +6,13 @@
 #include <new>
 
 #include "cli_common.h"
+#include "collide_command.h"
 #include "core/error.h"
 #include "eval_command.h"
-#include "inspect_commands.h"
 #include "maps_command.h"
+#include "observe_command.h"
 #include "oracle_command.h"
+#include "rollout_command.h"
 #if defined(HEXNAV_WITH_TRAIN)
 #include "train_command.h"
 #endif
@@ -22,7 +24,9 @@ int main(int argc, char** argv) {
 
   hexnav::cli::Action action;
   hexnav::cli::add_maps_command(app, &action);
-  hexnav::cli::add_inspect_commands(app, &action);
+  hexnav::cli::add_observe_command(app, &action);
+  hexnav::cli::add_collide_command(app, &action);
+  hexnav::cli::add_rollout_command(app, &action);
   hexnav::cli::add_oracle_command(app, &action);
   hexnav::cli::add_eval_commands(app, &action);
 #if defined(HEXNAV_WITH_TRAIN)

@@ -1,0 +1,75 @@
+#include "inspect_common.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace hexnav::cli {
+
+std::string number_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+std::string label_number(float v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", double(v));
+  return buf;
+}
+
+std::string point_text(Vec2 p) { return "(" + number_text(p.x) + ", " + number_text(p.y) + ")"; }
+
+bool parse_double(const std::string& text, double* v) {
+  if (text.empty()) return false;
+  char* end = nullptr;
+  *v = std::strtod(text.c_str(), &end);
+  return end == text.c_str() + text.size();
+}
+
+CLI::Validator finite_number_validator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        double v = 0;
+        if (!parse_double(text, &v) || !std::isfinite(v)) return "\"" + text + "\" is not a finite number";
+        return {};
+      },
+      "", "finite");
+}
+
+CLI::Validator scale_validator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        double v = 0;
+        if (!parse_double(text, &v) || !std::isfinite(v) || !(v > 0)) {
+          return "\"" + text + "\" must be a finite number > 0";
+        }
+        if (v < kMinScale || v > kMaxScale) {
+          return text + " is outside [" + number_text(kMinScale) + ", " + number_text(kMaxScale) + "]";
+        }
+        return {};
+      },
+      "POSITIVE", "scale");
+}
+
+void add_hex_options(CLI::App* cmd, HexConfig* hex, const std::string& s_help) {
+  cmd->add_option("--s", hex->s, s_help)->check(scale_validator())->capture_default_str();
+  cmd->add_option("--R", hex->R, "HEX ring radius: the cells at hex distance <= R exist")
+      ->check(CLI::Range(0, kMaxRingRadius))
+      ->capture_default_str();
+  cmd->add_option("--M", hex->M, "HEX occupied cells kept, nearest first")
+      ->check(CLI::Range(1, kMaxHexRows))
+      ->capture_default_str();
+  cmd->add_option("--K", hex->K_cell, "HEX triangles kept per cell (K_cell), largest first")
+      ->check(CLI::Range(1, kMaxHexRows))
+      ->capture_default_str();
+}
+
+void check_hex_slots(const HexConfig& hex) {
+  if (int64_t(hex.M) * hex.K_cell > kMaxHexSlots) {
+    throw CLI::ValidationError("--M, --K", "M * K = " + std::to_string(int64_t(hex.M) * hex.K_cell) +
+                                               " triangle slots is more than " + std::to_string(kMaxHexSlots));
+  }
+}
+
+}  // namespace hexnav::cli
