@@ -43,7 +43,7 @@ target_compile_options(hexnav_obs PRIVATE
 find_package(OpenMP REQUIRED)
 file(GLOB hexnav_env_sources CONFIGURE_DEPENDS env/*.cpp)
 add_library(hexnav_env STATIC ${hexnav_env_sources})
-target_link_libraries(hexnav_env PUBLIC hexnav_maps hexnav_obs OpenMP::OpenMP_CXX PRIVATE hexnav_flags)
+target_link_libraries(hexnav_env PUBLIC hexnav_maps hexnav_obs OpenMP::OpenMP_CXX PRIVATE hexnav_flags nlohmann_json::nlohmann_json)
 
 # runtime: make_batch_env, which picks the CPU or the CUDA backend at run time.
 add_library(hexnav_runtime STATIC backend/make_batch_env.cpp)

@@ -2,10 +2,13 @@
 file(GLOB hexnav_test_sources CONFIGURE_DEPENDS test_*.cpp)
 # fuzz/env_config_target.cpp: the configuration fuzz target, whose corpus
 # and a short random run are a test (test_env_config_fuzz.cpp)
-add_executable(hexnav_tests main.cpp ${hexnav_test_sources} fuzz/env_config_target.cpp)
-target_include_directories(hexnav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The command line's settings options (samples/hexnav/cli_common.cpp) are
+# tested in process (test_env_settings.cpp).
+add_executable(hexnav_tests main.cpp ${hexnav_test_sources} fuzz/env_config_target.cpp
+               ${PROJECT_SOURCE_DIR}/samples/hexnav/cli_common.cpp)
+target_include_directories(hexnav_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/samples/hexnav)
 target_link_libraries(hexnav_tests PRIVATE hexnav_flags hexnav_maps GEOS::geos_c Catch2::Catch2
-                      nlohmann_json::nlohmann_json)
+                      nlohmann_json::nlohmann_json CLI11::CLI11)
 target_link_libraries(hexnav_tests PRIVATE hexnav_cpu)
 target_link_libraries(hexnav_tests PRIVATE hexnav_obs)
 target_link_libraries(hexnav_tests PRIVATE hexnav_runtime)

@@ -47,6 +47,64 @@ CLI::Validator generator_validator(bool allow_all) {
       allow_all ? "GENERATOR|all" : "GENERATOR", "generator");
 }
 
+CLI::Validator setting_validator(const Setting& setting) {
+  const Setting* s = &setting;
+  std::string kind;
+  switch (s->type) {
+    case SettingType::flag: kind = "BOOL"; break;
+    case SettingType::integer: kind = s->storage == SettingStorage::uint64 ? "UINT64" : "INT"; break;
+    case SettingType::real: kind = "FLOAT"; break;
+    case SettingType::choice: kind = "WORD"; break;
+    case SettingType::text: kind = "TEXT"; break;
+    case SettingType::text_list: kind = "LIST"; break;
+  }
+  return CLI::Validator(
+      [s](std::string& text) -> std::string {
+        try {
+          EnvConfig probe;
+          s->set(probe, setting_value_from_text(*s, text));
+          check_setting(*s, s->get(probe));
+          return {};
+        } catch (const Error& e) {
+          return e.what();
+        }
+      },
+      kind, s->name);
+}
+
+CLI::Option* add_setting_option_impl(CLI::App* cmd, const Setting& s, const std::string& flags,
+                                     CLI::Option* (*add)(CLI::App*, const std::string&, void*, const std::string&),
+                                     void* target) {
+  std::string names = flags;
+  if (names.empty()) {
+    names = s.flag();
+    for (const std::string& a : s.aliases) names += ",--" + a;
+  }
+  return add(cmd, names, target, help_text(s, false))->check(setting_validator(s));
+}
+
+void add_env_options(CLI::App* cmd, EnvConfig* config, const std::vector<std::string>& names) {
+  std::vector<const Setting*> chosen;
+  if (names.empty()) {
+    for (const Setting& s : env_settings()) chosen.push_back(&s);
+  } else {
+    for (const std::string& n : names) {
+      const Setting* s = find_env_setting(n);
+      if (!s) throw std::logic_error("add_env_options: no environment setting \"" + n + "\"");
+      chosen.push_back(s);
+    }
+  }
+  for (const Setting* s : chosen) {
+    std::string flags = s->flag();
+    for (const std::string& a : s->aliases) flags += ",--" + a;
+    cmd->add_option_function<std::string>(
+           flags, [s, config](const std::string& text) { s->set(*config, setting_value_from_text(*s, text)); },
+           help_text(*s, false))
+        ->default_str(setting_text(*s, s->get(*config)))
+        ->check(setting_validator(*s));
+  }
+}
+
 namespace {
 
 // "hexnav maps render": the deepest command the parser entered.

@@ -330,15 +330,11 @@ void add_eval_commands(CLI::App& app, Action* action) {
     cmd->add_option("--label", o->labels, "Label per --run, in order (default: the run's encoder)");
     cmd->add_option("--references", o->references, "Reference policies: straight, random, or none")->capture_default_str();
     add_shared_options(cmd, *o);
-    cmd->add_option("--generators", o->generators, "Without --run: the training generators of the setting")
-        ->capture_default_str();
-    cmd->add_option("--budget", o->budget, "Without --run: the map budget")->check(budget_validator())->capture_default_str();
-    cmd->add_option("--bounded-seeds", o->bounded_seeds, "Without --run: ID-Seen is this bounded pool per generator")
-        ->check(CLI::Range(1, 1 << 24))
-        ->capture_default_str();
-    cmd->add_option("--t-max", o->t_max, "Without --run: steps before truncation")
-        ->check(CLI::Range(1, 1 << 20))
-        ->capture_default_str();
+    // without --run: the setting of the reference policies (env/settings.h)
+    add_setting_option(cmd, "generators", &o->generators);
+    add_setting_option(cmd, "budget", &o->budget);
+    add_setting_option(cmd, "bounded_seeds", &o->bounded_seeds)->check(CLI::Range(1, 1 << 24));
+    add_setting_option(cmd, "t_max", &o->t_max)->check(CLI::Range(1, 1 << 20));
     cmd->callback([o, action] { *action = [o] { return run_eval(*o); }; });
   }
   {

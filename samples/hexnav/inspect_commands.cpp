@@ -33,13 +33,10 @@
 namespace hexnav::cli {
 namespace {
 
-// Bounds that keep a command's output and memory sane (and the HEX lattice
-// maths inside int32): ring radius as validate_config, cells and triangles
-// per observation, raster sides, the cell scale.
-constexpr int kMaxRingRadius = 64;                   // R
-constexpr int kMaxHexRows = 100000;                  // M, and K_cell
+// Bounds that keep a command's output and memory sane, beyond the
+// settings' own ranges (env/settings.h): triangle slots per observation,
+// raster sides, the cell scale.
 constexpr int64_t kMaxHexSlots = int64_t(1) << 24;   // M * K_cell
-constexpr int kMaxTrisRows = 1 << 20;                // N_max
 constexpr int kMaxRasterSide = 1024;                 // G, P
 constexpr double kMinScale = 1e-6, kMaxScale = 1e3;  // s, rho (features divide by s^2)
 constexpr std::size_t kMaxStdinBytes = std::size_t(256) << 20;  // collide's input
@@ -96,17 +93,13 @@ CLI::Validator scale_validator() {
       "POSITIVE", "scale");
 }
 
-void add_hex_options(CLI::App* cmd, HexConfig* hex, const std::string& s_help) {
-  cmd->add_option("--s", hex->s, s_help)->check(scale_validator())->capture_default_str();
-  cmd->add_option("--R", hex->R, "HEX ring radius: the cells at hex distance <= R exist")
-      ->check(CLI::Range(0, kMaxRingRadius))
-      ->capture_default_str();
-  cmd->add_option("--M", hex->M, "HEX occupied cells kept, nearest first")
-      ->check(CLI::Range(1, kMaxHexRows))
-      ->capture_default_str();
-  cmd->add_option("--K", hex->K_cell, "HEX triangles kept per cell (K_cell), largest first")
-      ->check(CLI::Range(1, kMaxHexRows))
-      ->capture_default_str();
+// The HEX settings' options (help and ranges from env/settings.h); s also
+// within the command's scale bounds.
+void add_hex_options(CLI::App* cmd, HexConfig* hex) {
+  add_setting_option(cmd, "s", &hex->s)->check(scale_validator());
+  add_setting_option(cmd, "R", &hex->R);
+  add_setting_option(cmd, "M", &hex->M);
+  add_setting_option(cmd, "K_cell", &hex->K_cell, "--K");
 }
 
 void check_hex_slots(const HexConfig& hex) {
@@ -760,19 +753,11 @@ void add_inspect_commands(CLI::App& app, Action* action) {
     cmd->add_option("--obs", o->obs, "Observation kind")
         ->check(CLI::IsMember({"hex", "tris", "raster"}))
         ->capture_default_str();
-    add_hex_options(cmd, &o->hex, "Cell circumradius s (HEX), feature scale (TRIS), world units");
-    cmd->add_option("--n-max", o->tris.n_max, "TRIS: nearest obstacle triangles kept (N_max)")
-        ->check(CLI::Range(1, kMaxTrisRows))
-        ->capture_default_str();
-    cmd->add_option("--G", o->raster.G, "RASTER: global map resolution")
-        ->check(CLI::Range(1, kMaxRasterSide))
-        ->capture_default_str();
-    cmd->add_option("--P", o->raster.P, "RASTER: local crop resolution")
-        ->check(CLI::Range(1, kMaxRasterSide))
-        ->capture_default_str();
-    cmd->add_option("--rho", o->raster.rho, "RASTER: local crop half-width, world units")
-        ->check(scale_validator())
-        ->capture_default_str();
+    add_hex_options(cmd, &o->hex);
+    add_setting_option(cmd, "n_max", &o->tris.n_max);
+    add_setting_option(cmd, "G", &o->raster.G)->check(CLI::Range(1, kMaxRasterSide));
+    add_setting_option(cmd, "P", &o->raster.P)->check(CLI::Range(1, kMaxRasterSide));
+    add_setting_option(cmd, "rho", &o->raster.rho)->check(scale_validator());
     cmd->add_flag("--indices", o->indices,
                   "Also print the map triangle index of every kept slot (hex: \"tri_index\" [M][K], tris: \"index\" "
                   "[N]; -1 where masked), in the order of 'hexnav maps triangulate'");
@@ -805,14 +790,9 @@ void add_inspect_commands(CLI::App& app, Action* action) {
     cmd->add_option("--policy", o->policy, "Scripted policy: uniform random actions, or straight toward the goal")
         ->required()
         ->check(CLI::IsMember({"random", "straight"}));
-    cmd->add_option("--steps", o->steps, "Step limit T (the episode truncates after T steps)")
-        ->check(CLI::Range(1, 1000000))
-        ->capture_default_str();
-    cmd->add_option("--seed-env", o->seed_env, "Environment seed: the reset sampler and the random policy")
-        ->check(seed_validator())
-        ->capture_default_str();
-    cmd->add_option("--difficulty", o->difficulty,
-                    "Reset difficulty t in [0, 1] (default: the adaptive curriculum's first draw, near 0)")
+    add_setting_option(cmd, "t_max", &o->steps, "--steps")->check(CLI::Range(1, 1000000));
+    add_setting_option(cmd, "seed", &o->seed_env, "--seed-env");
+    add_setting_option(cmd, "fixed_difficulty", &o->difficulty, "--difficulty")
         ->check(CLI::Validator(
             [](std::string& text) -> std::string {
               double v = 0;
@@ -821,7 +801,7 @@ void add_inspect_commands(CLI::App& app, Action* action) {
               return "";
             },
             "FLOAT in [0, 1]"));
-    add_hex_options(cmd, &o->hex, "HEX cell circumradius s of the highlighted first observation, world units");
+    add_hex_options(cmd, &o->hex);
     cmd->add_option("--size", o->size, "Side of the map picture in pixels")
         ->check(CLI::Range(16, 4096))
         ->capture_default_str();

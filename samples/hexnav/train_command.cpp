@@ -153,23 +153,18 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_flag("--no-progress", o->no_progress, "No progress line on stderr");
   cmd->add_option("--out", c.out, "The run folder (created; must not hold a run)");
   cmd->add_option("--steps", c.steps, "Environment steps (transitions) in all")->capture_default_str();
-  cmd->add_option("--envs", c.envs, "Environments stepped together (B)")->capture_default_str();
+  add_setting_option(cmd, "num_envs", &c.envs, "--envs");
   cmd->add_option("--seed", c.seed, "Training seed")->check(seed_validator())->capture_default_str();
-  cmd->add_option("--regime", c.regime, "bounded or unbounded")
-      ->check(CLI::IsMember({"bounded", "unbounded"}))
-      ->capture_default_str();
-  cmd->add_option("--generators", o->generators, "Training generators, comma-separated")->capture_default_str();
-  cmd->add_option("--budget", c.budget, "Map budget: simple, complex or PxT")->check(budget_validator())->capture_default_str();
-  cmd->add_option("--pool-size", c.pool_size, "Unbounded: maps resident at once")->capture_default_str();
-  cmd->add_option("--refresh-steps", c.refresh_steps, "Unbounded: steps between pool refreshes")->capture_default_str();
-  cmd->add_option("--bounded-seeds", c.bounded_seeds, "Bounded: map seeds per generator")->capture_default_str();
-  cmd->add_option("--t-max", c.t_max, "Steps before truncation")->capture_default_str();
-  cmd->add_option("--fixed-difficulty", c.fixed_difficulty, "Every reset at this difficulty (negative: the curriculum)")
-      ->check(CLI::Range(-1.0f, 1.0f))
-      ->capture_default_str();
-  cmd->add_option("--no-sight-probability", c.no_sight_probability, "Times t: chance a reset asks for no line of sight")
-      ->check(CLI::Range(0.0f, 1.0f))
-      ->capture_default_str();
+  // the environment's settings: help, ranges and words from env/settings.h
+  add_setting_option(cmd, "regime", &c.regime);
+  add_setting_option(cmd, "generators", &o->generators);
+  add_setting_option(cmd, "budget", &c.budget);
+  add_setting_option(cmd, "pool_size", &c.pool_size);
+  add_setting_option(cmd, "refresh_steps", &c.refresh_steps);
+  add_setting_option(cmd, "bounded_seeds", &c.bounded_seeds);
+  add_setting_option(cmd, "t_max", &c.t_max);
+  add_setting_option(cmd, "fixed_difficulty", &c.fixed_difficulty)->check(CLI::Range(-1.0f, 1.0f));
+  add_setting_option(cmd, "no_sight_probability", &c.no_sight_probability);
   cmd->add_option("--threads", c.num_threads, "CPU threads (simulator and LibTorch), 0 = all cores")->capture_default_str();
   cmd->add_option("--batch", c.batch, "Transitions per update")->capture_default_str();
   cmd->add_option("--updates-per-transition", c.updates_per_transition, "Replay ratio / batch")->capture_default_str();
