@@ -34,11 +34,11 @@ if(NOT nanobind_DIR)
 endif()
 find_package(nanobind CONFIG REQUIRED)
 
-nanobind_add_module(_hexnav NB_STATIC module.cpp)
+nanobind_add_module(_hexnav NB_STATIC module.cpp maps.cpp settings.cpp observations.cpp environment.cpp)
 target_link_libraries(_hexnav PRIVATE hexnav_runtime hexnav_maps hexnav_obs hexnav_flags)
 target_compile_definitions(_hexnav PRIVATE HEXNAV_VERSION="${PROJECT_VERSION}")
 if(HEXNAV_CUDA)
-  # module.cpp waits for the device around a CUDA step (plain host code).
+  # environment.cpp waits for the device around a CUDA step (plain host code).
   target_compile_definitions(_hexnav PRIVATE HEXNAV_WITH_CUDA)
   target_link_libraries(_hexnav PRIVATE CUDA::cudart)
 endif()

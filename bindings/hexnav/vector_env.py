@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from ._hexnav import Error, _BatchEnv
+from ._hexnav import Error, _BatchEnv, env_settings_doc
 
 try:  # Gymnasium >= 1.1
     from gymnasium.vector import AutoresetMode
@@ -143,13 +143,14 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             "bounded" (seeds [seed_base, seed_base + bounded_seeds) of each generator).
         seed: the episodes' seed, used by every ``reset()`` that names none.
         final_obs: also compute ``info["final_obs"]`` (see the module docstring).
-        **kwargs: any other setting of ``hexnav._BatchEnv`` (budget, t_max,
-            alpha, epsilon, s, R, M, K_cell, n_max, G, P, rho, pool_size,
-            refresh_steps, bounded_seeds, seed_base, num_threads,
-            generator_threads, fixed_difficulty, maps, ...).
+        **kwargs: any other setting of ``hexnav._BatchEnv`` (listed below,
+            from the simulator's one table of settings), or maps (a list of
+            hexnav.Map: exactly these maps).
 
     Raises:
         hexnav.Error: an unknown setting or an impossible value.
+
+    Settings:
     """
 
     metadata: dict[str, Any] = {"autoreset_mode": _SAME_STEP, "render_modes": []}
@@ -343,3 +344,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             for k in out:
                 out[k][rows] = o[k]
         return out
+
+
+# The settings' part of the docstring comes from the simulator's table
+# (runtime/env/settings.h), like the keyword arguments themselves.
+VectorEnv.__doc__ = (VectorEnv.__doc__ or "") + "".join(
+    "        " + line + "\n" if line else "\n" for line in env_settings_doc().splitlines()
+)

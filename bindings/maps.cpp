@@ -1,0 +1,192 @@
+// Maps from Python: hexnav.Map and load_map, parse_map, generate_map,
+// make_map (whose raw polygons are checked here, naming obstacle, ring and
+// vertex).
+#include <cstring>
+#include <filesystem>
+
+#include "common.h"
+#include "maps/generators.h"
+#include "maps/map_io.h"
+
+using namespace nb::literals;
+
+namespace hexnav {
+namespace {
+
+nb::object ring_array(const Ring& ring) {
+  OwnedArray<double> a = new_numpy_array<double>({ring.size(), 2});
+  for (size_t i = 0; i < ring.size(); ++i) {
+    a.data[2 * i] = ring[i].x;
+    a.data[2 * i + 1] = ring[i].y;
+  }
+  return a.array;
+}
+
+nb::object triangle_array(const std::vector<Triangle>& triangles) {
+  OwnedArray<float> a = new_numpy_array<float>({triangles.size(), 6});
+  static_assert(sizeof(Triangle) == 6 * sizeof(float), "Triangle is six packed floats");
+  if (!triangles.empty()) std::memcpy(a.data, triangles.data(), triangles.size() * sizeof(Triangle));
+  return a.array;
+}
+
+nb::list obstacles_of(const Map& m) {
+  nb::list out;
+  for (const Polygon& p : m.geometry.obstacles) {
+    nb::list holes;
+    for (const Ring& h : p.holes) holes.append(ring_array(h));
+    nb::dict d;
+    d["outer"] = ring_array(p.outer);
+    d["holes"] = holes;
+    out.append(d);
+  }
+  return out;
+}
+
+// One ring from an array-like of shape [n, 2].
+// Coordinates are numbers: NumPy would read True as 1 and "0.1" as 0.1.
+void check_coordinates(nb::handle obj, nb::handle np, const std::string& where) {
+  if (nb::isinstance(obj, np.attr("ndarray"))) {
+    const std::string kind = nb::cast<std::string>(obj.attr("dtype").attr("kind"));
+    if (kind != "f" && kind != "i" && kind != "u") {
+      fail(where + ": vertices must be numbers, got an array of dtype " + repr_of(obj.attr("dtype")));
+    }
+    return;
+  }
+  if (!nb::hasattr(obj, "__iter__") || nb::isinstance<nb::str>(obj)) return;  // ascontiguousarray says what it is
+  size_t i = 0;
+  for (nb::handle vertex : obj) {
+    if (nb::hasattr(vertex, "__iter__") && !nb::isinstance<nb::str>(vertex) && !nb::isinstance<nb::bytes>(vertex)) {
+      size_t k = 0;
+      for (nb::handle x : vertex) {
+        const bool is_bool = PyBool_Check(x.ptr()) || nb::isinstance(x, np.attr("bool_"));
+        const bool is_number = !is_bool && (PyLong_Check(x.ptr()) || PyFloat_Check(x.ptr()) ||
+                                            nb::isinstance(x, np.attr("number")));
+        if (!is_number) {
+          fail(where + ", vertex " + std::to_string(i) + ": " + (k == 0 ? "x" : "y") + " = " + repr_of(x) +
+               " is a " + type_name_of(x) + ", not a number");
+        }
+        ++k;
+      }
+    }
+    ++i;
+  }
+}
+
+Ring ring_from(nb::handle obj, const std::string& where) {
+  nb::object np = nb::module_::import_("numpy");
+  check_coordinates(obj, np, where);
+  nb::object arr;
+  try {
+    arr = np.attr("ascontiguousarray")(obj, "dtype"_a = np.attr("float64"));
+  } catch (nb::python_error& e) {
+    fail(where + ": cannot be read as an array of [x, y] vertices (" + std::string(e.what()) + ")");
+  }
+  nb::ndarray<const double, nb::c_contig, nb::device::cpu> a;
+  if (!nb::try_cast(arr, a, false) || a.ndim() != 2 || a.shape(1) != 2) {
+    fail(where + ": vertices must have shape [n, 2], got shape " + repr_of(arr.attr("shape")));
+  }
+  Ring ring(a.shape(0));
+  for (size_t i = 0; i < ring.size(); ++i) ring[i] = {a.data()[2 * i], a.data()[2 * i + 1]};
+  return ring;
+}
+
+// make_map(obstacles): each obstacle is {"outer": ring, "holes": [ring, ...]}
+// or a bare ring.
+std::vector<Polygon> polygons_from(nb::handle obstacles) {
+  if (nb::isinstance<nb::str>(obstacles) || !nb::hasattr(obstacles, "__iter__")) {
+    fail("make_map: obstacles must be a list of polygons, got " + type_name_of(obstacles));
+  }
+  std::vector<Polygon> out;
+  size_t i = 0;
+  for (nb::handle item : obstacles) {
+    const std::string where = "obstacle " + std::to_string(i);
+    Polygon p;
+    if (nb::isinstance<nb::dict>(item)) {
+      nb::dict d = nb::borrow<nb::dict>(item);
+      for (auto [key, value] : d) {
+        const std::string k = nb::isinstance<nb::str>(key) ? std::string(nb::borrow<nb::str>(key).c_str()) : repr_of(key);
+        if (k != "outer" && k != "holes") fail("make_map: " + where + ": unknown key \"" + k + "\" (known: outer, holes)");
+        (void)value;
+      }
+      if (!d.contains("outer")) fail("make_map: " + where + ": has no \"outer\" ring");
+      p.outer = ring_from(d["outer"], "make_map: " + where + ", ring 0");
+      if (d.contains("holes")) {
+        nb::object holes = d["holes"];
+        if (nb::isinstance<nb::str>(holes) || !nb::hasattr(holes, "__iter__")) {
+          fail("make_map: " + where + ": holes must be a list of rings, got " + type_name_of(holes));
+        }
+        size_t j = 1;
+        for (nb::handle h : d["holes"]) p.holes.push_back(ring_from(h, "make_map: " + where + ", ring " + std::to_string(j++)));
+      }
+    } else {
+      p.outer = ring_from(item, "make_map: " + where + ", ring 0");
+    }
+    out.push_back(std::move(p));
+    ++i;
+  }
+  return out;
+}
+
+}  // namespace
+
+void register_maps(nb::module_& m) {
+  m.def("generator_names", [] { return generator_names(); }, "The map generator families.");
+
+  nb::class_<PyMap>(m, "Map", "An obstacle map inside D = [0,1]^2 with its triangulations (always valid).")
+      .def_prop_ro("obstacles", [](const PyMap& p) { return obstacles_of(*p.map); },
+                   "Obstacle polygons as [{'outer': float64 [n,2], 'holes': [float64 [m,2], ...]}, ...] "
+                   "(outer counter-clockwise, holes clockwise).")
+      .def_prop_ro("obstacle_triangles", [](const PyMap& p) { return triangle_array(p.map->geometry.obstacle_triangles); },
+                   "float32 [T, 6]: rows (ax, ay, bx, by, cx, cy), counter-clockwise, in the stored order.")
+      .def_prop_ro("free_triangles", [](const PyMap& p) { return triangle_array(p.map->geometry.free_triangles); },
+                   "float32 [F, 6]: the free space's triangulation.")
+      .def_prop_ro("obstacle_of_triangle",
+                   [](const PyMap& p) {
+                     const std::vector<int32_t>& v = p.map->geometry.obstacle_of_triangle;
+                     OwnedArray<int32_t> a = new_numpy_array<int32_t>({v.size()});
+                     if (!v.empty()) std::memcpy(a.data, v.data(), v.size() * sizeof(int32_t));
+                     return a.array;
+                   },
+                   "int32 [T]: the obstacle polygon of each obstacle triangle.")
+      .def_prop_ro("meta", [](const PyMap& p) { return nb::module_::import_("json").attr("loads")(p.map->meta_json); },
+                   "The map's meta object (generator, seed, budget for generated maps).")
+      .def("to_json", [](const PyMap& p) { return map_to_json(*p.map); }, "The map in the hexnav-map/1 JSON format.")
+      .def("save", [](const PyMap& p, const std::filesystem::path& path) { save_map(*p.map, path.string()); }, "path"_a,
+           "Writes the map as hexnav-map/1 JSON (atomically: a temporary file, then a rename).")
+      .def("__getstate__", [](const PyMap& p) { return map_to_json(*p.map); })
+      .def("__setstate__", [](PyMap& p, const std::string& text) { new (&p) PyMap(parse_map(text, "<pickle>")); })
+      .def("__repr__", [](const PyMap& p) {
+        const ProcessedGeometry& g = p.map->geometry;
+        return "hexnav.Map(obstacles=" + std::to_string(g.obstacles.size()) +
+               ", obstacle_triangles=" + std::to_string(g.obstacle_triangles.size()) +
+               ", free_triangles=" + std::to_string(g.free_triangles.size()) + ")";
+      });
+
+  m.def(
+      "load_map", [](const std::filesystem::path& path) { return PyMap(load_map(path.string())); }, "path"_a,
+      "Reads and validates a map file (hexnav-map/1 JSON or a GeoJSON FeatureCollection of Polygons).");
+  m.def(
+      "parse_map", [](const std::string& text, const std::string& where) { return PyMap(parse_map(text, where)); },
+      "text"_a, "where"_a = "<string>", "Parses and validates map text; `where` names the source in errors.");
+  m.def(
+      "generate_map",
+      [](const std::string& generator, nb::handle seed, const std::string& budget) {
+        const uint64_t s = uint64_setting(seed, "generate_map: seed");
+        const Budget b = parse_budget(budget);
+        nb::gil_scoped_release release;
+        return PyMap(generate_map(generator, s, b));
+      },
+      "generator"_a, "seed"_a, "budget"_a = "complex",
+      "Map `seed` of a generator family; budget 'simple' (6x10), 'complex' (64x256) or 'PxT'.");
+  m.def(
+      "make_map",
+      [](nb::handle obstacles, const std::string& where) {
+        std::vector<Polygon> polygons = polygons_from(obstacles);
+        nb::gil_scoped_release release;
+        return PyMap(make_map(polygons, where));
+      },
+      "obstacles"_a, "where"_a = "<python>",
+      "Validates and processes raw polygons ({'outer': [[x,y],...], 'holes': [...]} or bare rings) into a Map.");
+}
+
+}  // namespace hexnav
