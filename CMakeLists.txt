@@ -73,6 +73,11 @@ if(HEXNAV_CUDA)
   add_subdirectory(kernels)
 endif()
 add_subdirectory(samples)
+# libhexnav, its public headers and the CMake package (cmake --install);
+# not part of a Python wheel's build.
+if(NOT SKBUILD)
+  include(HexnavInstall)
+endif()
 if(HEXNAV_PYTHON)
   add_subdirectory(bindings)
 endif()

@@ -30,6 +30,17 @@ list(APPEND CMAKE_MODULE_PATH ${Catch2_DIR})
 include(Catch)
 catch_discover_tests(hexnav_tests)
 
+# The installed library (cmake/HexnavInstall.cmake) used by a project of its
+# own: installs this build into a temporary prefix, builds
+# samples/install_consumer against it and runs it. Not under the sanitizers
+# (a user's program would have to link their runtime first).
+if(TARGET hexnav_library AND NOT HEXNAV_SANITIZE)
+  add_test(NAME install_consumer
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer -DGENERATOR=${CMAKE_GENERATOR}
+                   -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
+endif()
+
 if(HEXNAV_FUZZ)
   add_subdirectory(fuzz)
 endif()
