@@ -32,7 +32,9 @@ std::string float_text(double v) {
   return std::string(buffer, r.ptr);
 }
 
+// A bound as text: whole numbers in full (1048576, not 1.04858e+06).
 std::string number_text(double v) {
+  if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 1e18) return std::to_string(int64_t(v));
   std::ostringstream s;
   s << v;
   return s.str();
