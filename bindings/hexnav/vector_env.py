@@ -51,7 +51,10 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from ._hexnav import Error, _BatchEnv, env_settings_doc
+from ._hexnav import Error, _BatchEnv, env_settings, env_settings_doc
+
+# The settings' defaults, from the simulator's table (runtime/env/settings.h).
+_DEFAULTS = {s["name"]: s["default"] for s in env_settings()}
 
 try:  # Gymnasium >= 1.1
     from gymnasium.vector import AutoresetMode
@@ -159,10 +162,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self,
         num_envs: int,
         device: str | None = None,
-        obs: str = "hex",
-        generators: list[str] = ["forest", "ruins"],  # noqa: B006 - read, never modified
-        regime: str = "unbounded",
-        seed: int = 0,
+        obs: str = _DEFAULTS["obs"],
+        generators: list[str] = _DEFAULTS["generators"],  # noqa: B006 - read, never modified
+        regime: str = _DEFAULTS["regime"],
+        seed: int = _DEFAULTS["seed"],
         final_obs: bool = False,
         **kwargs: Any,
     ) -> None:

@@ -205,3 +205,13 @@ def test_unbounded_sizes_and_thread_counts_are_refused_at_once(settings, message
 def test_memory_limit_bytes_is_a_setting_reported_in_the_config():
     env = hexnav._BatchEnv(num_envs=2, device="cpu", memory_limit_bytes=2**34, **SMALL)
     assert env.config()["memory_limit_bytes"] == 2**34
+
+
+def test_vector_env_defaults_are_the_tables():
+    pytest.importorskip("gymnasium")  # VectorEnv needs it
+    import inspect
+
+    parameters = inspect.signature(hexnav.VectorEnv.__init__).parameters
+    defaults = {s["name"]: s["default"] for s in TABLE}
+    for name in ("obs", "generators", "regime", "seed"):
+        assert parameters[name].default == defaults[name], name

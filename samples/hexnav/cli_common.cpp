@@ -49,14 +49,11 @@ CLI::Validator generator_validator(bool allow_all) {
 
 CLI::Validator setting_validator(const Setting& setting) {
   const Setting* s = &setting;
-  std::string kind;
-  switch (s->type) {
-    case SettingType::flag: kind = "BOOL"; break;
-    case SettingType::integer: kind = s->storage == SettingStorage::uint64 ? "UINT64" : "INT"; break;
-    case SettingType::real: kind = "FLOAT"; break;
-    case SettingType::choice: kind = "WORD"; break;
-    case SettingType::text: kind = "TEXT"; break;
-    case SettingType::text_list: kind = "LIST"; break;
+  // CLI11 shows the option's type; a choice also shows its words
+  std::string words;
+  if (s->type == SettingType::choice) {
+    for (const std::string& w : s->choices) words += (words.empty() ? "{" : ",") + w;
+    words += "}";
   }
   return CLI::Validator(
       [s](std::string& text) -> std::string {
@@ -69,7 +66,7 @@ CLI::Validator setting_validator(const Setting& setting) {
           return e.what();
         }
       },
-      kind, s->name);
+      words, s->name);
 }
 
 CLI::Option* add_setting_option_impl(CLI::App* cmd, const Setting& s, const std::string& flags,
