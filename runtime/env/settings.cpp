@@ -233,7 +233,8 @@ std::vector<Setting> build_table() {
       .lo = 1;
   add(make<uint64_t>("seed", "batch", "Episode seed: the reset streams and the unbounded regime's map stream",
                      [](EnvConfig& c) -> uint64_t& { return c.seed; }));
-  add(make_choice<Backend>("device", "batch", "The backend that steps the environments", "a device",
+  add(make_choice<Backend>("device", "batch",
+                           "The backend that steps the environments (Python leaves it out: None)", "a device",
                            {{"cpu", Backend::cpu}, {"cuda", Backend::cuda}},
                            [](EnvConfig& c) -> Backend& { return c.backend; }))
       .none_means = "cuda where a device answers, else cpu";
