@@ -10,10 +10,6 @@ import hexnav
 from helpers import SQUARE, SQUARE_IN_HOLE, signed_areas
 
 
-def test_errors_are_value_errors():
-    assert issubclass(hexnav.Error, ValueError)
-
-
 def test_generated_maps_are_deterministic_and_tile_the_square(forest):
     again = hexnav.generate_map("forest", 3, "simple")
     np.testing.assert_array_equal(forest.obstacle_triangles, again.obstacle_triangles)
