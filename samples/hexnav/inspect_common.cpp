@@ -1,3 +1,4 @@
+#include "cli_common.h"
 #include "inspect_common.h"
 
 #include <cmath>
@@ -52,17 +53,11 @@ CLI::Validator scale_validator() {
       "POSITIVE", "scale");
 }
 
-void add_hex_options(CLI::App* cmd, HexConfig* hex, const std::string& s_help) {
-  cmd->add_option("--s", hex->s, s_help)->check(scale_validator())->capture_default_str();
-  cmd->add_option("--R", hex->R, "HEX ring radius: the cells at hex distance <= R exist")
-      ->check(CLI::Range(0, kMaxRingRadius))
-      ->capture_default_str();
-  cmd->add_option("--M", hex->M, "HEX occupied cells kept, nearest first")
-      ->check(CLI::Range(1, kMaxHexRows))
-      ->capture_default_str();
-  cmd->add_option("--K", hex->K_cell, "HEX triangles kept per cell (K_cell), largest first")
-      ->check(CLI::Range(1, kMaxHexRows))
-      ->capture_default_str();
+void add_hex_options(CLI::App* cmd, HexConfig* hex) {
+  add_setting_option(cmd, "s", &hex->s)->check(scale_validator());
+  add_setting_option(cmd, "R", &hex->R);
+  add_setting_option(cmd, "M", &hex->M);
+  add_setting_option(cmd, "K_cell", &hex->K_cell, "--K");
 }
 
 void check_hex_slots(const HexConfig& hex) {

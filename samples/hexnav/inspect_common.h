@@ -11,13 +11,10 @@
 
 namespace hexnav::cli {
 
-// Bounds that keep a command's output and memory sane (and the HEX lattice
-// maths inside int32): ring radius as validate_config, cells and triangles
-// per observation, raster sides, the cell scale.
-inline constexpr int kMaxRingRadius = 64;                   // R
-inline constexpr int kMaxHexRows = 100000;                  // M, and K_cell
+// Bounds that keep a command's output and memory sane, beyond the
+// settings' own ranges (env/settings.h): triangle slots per observation,
+// raster sides, the cell scale.
 inline constexpr int64_t kMaxHexSlots = int64_t(1) << 24;   // M * K_cell
-inline constexpr int kMaxTrisRows = 1 << 20;                // N_max
 inline constexpr int kMaxRasterSide = 1024;                 // G, P
 inline constexpr double kMinScale = 1e-6, kMaxScale = 1e3;  // s, rho (features divide by s^2)
 
@@ -35,8 +32,9 @@ CLI::Validator finite_number_validator();
 // A length scale (s, rho): finite, > 0, within [kMinScale, kMaxScale].
 CLI::Validator scale_validator();
 
-// --s, --R, --M, --K of a HEX observation into *hex.
-void add_hex_options(CLI::App* cmd, HexConfig* hex, const std::string& s_help);
+// --s, --R, --M, --K of a HEX observation into *hex (help and ranges from
+// env/settings.h; s also within the command's scale bounds).
+void add_hex_options(CLI::App* cmd, HexConfig* hex);
 // Throws CLI::ValidationError where M * K_cell is over kMaxHexSlots.
 void check_hex_slots(const HexConfig& hex);
 

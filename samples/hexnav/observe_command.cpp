@@ -13,6 +13,7 @@
 
 #include "core/buffers.h"
 #include "core/error.h"
+#include "cli_common.h"
 #include "inspect_common.h"
 #include "maps/map_io.h"
 #include "maps/prepared.h"
@@ -179,19 +180,11 @@ void add_observe_command(CLI::App& app, Action* action) {
   cmd->add_option("--obs", o->obs, "Observation kind")
       ->check(CLI::IsMember({"hex", "tris", "raster"}))
       ->capture_default_str();
-  add_hex_options(cmd, &o->hex, "Cell circumradius s (HEX), feature scale (TRIS), world units");
-  cmd->add_option("--n-max", o->tris.n_max, "TRIS: nearest obstacle triangles kept (N_max)")
-      ->check(CLI::Range(1, kMaxTrisRows))
-      ->capture_default_str();
-  cmd->add_option("--G", o->raster.G, "RASTER: global map resolution")
-      ->check(CLI::Range(1, kMaxRasterSide))
-      ->capture_default_str();
-  cmd->add_option("--P", o->raster.P, "RASTER: local crop resolution")
-      ->check(CLI::Range(1, kMaxRasterSide))
-      ->capture_default_str();
-  cmd->add_option("--rho", o->raster.rho, "RASTER: local crop half-width, world units")
-      ->check(scale_validator())
-      ->capture_default_str();
+  add_hex_options(cmd, &o->hex);
+  add_setting_option(cmd, "n_max", &o->tris.n_max);
+  add_setting_option(cmd, "G", &o->raster.G)->check(CLI::Range(1, kMaxRasterSide));
+  add_setting_option(cmd, "P", &o->raster.P)->check(CLI::Range(1, kMaxRasterSide));
+  add_setting_option(cmd, "rho", &o->raster.rho)->check(scale_validator());
   cmd->add_flag("--indices", o->indices,
                 "Also print the map triangle index of every kept slot (hex: \"tri_index\" [M][K], tris: \"index\" "
                 "[N]; -1 where masked), in the order of 'hexnav maps triangulate'");

@@ -12,6 +12,7 @@
 #include "env/batch_env.h"
 #include "env/random_policy.h"
 #include "env/step_logic.h"
+#include "cli_common.h"
 #include "inspect_common.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
@@ -276,14 +277,9 @@ void add_rollout_command(CLI::App& app, Action* action) {
   cmd->add_option("--policy", o->policy, "Scripted policy: uniform random actions, or straight toward the goal")
       ->required()
       ->check(CLI::IsMember({"random", "straight"}));
-  cmd->add_option("--steps", o->steps, "Step limit T (the episode truncates after T steps)")
-      ->check(CLI::Range(1, 1000000))
-      ->capture_default_str();
-  cmd->add_option("--seed-env", o->seed_env, "Environment seed: the reset sampler and the random policy")
-      ->check(seed_validator())
-      ->capture_default_str();
-  cmd->add_option("--difficulty", o->difficulty,
-                  "Reset difficulty t in [0, 1] (default: the adaptive curriculum's first draw, near 0)")
+  add_setting_option(cmd, "t_max", &o->steps, "--steps")->check(CLI::Range(1, 1000000));
+  add_setting_option(cmd, "seed", &o->seed_env, "--seed-env");
+  add_setting_option(cmd, "fixed_difficulty", &o->difficulty, "--difficulty")
       ->check(CLI::Validator(
           [](std::string& text) -> std::string {
             double v = 0;
@@ -292,7 +288,7 @@ void add_rollout_command(CLI::App& app, Action* action) {
             return "";
           },
           "FLOAT in [0, 1]"));
-  add_hex_options(cmd, &o->hex, "HEX cell circumradius s of the highlighted first observation, world units");
+  add_hex_options(cmd, &o->hex);
   cmd->add_option("--size", o->size, "Side of the map picture in pixels")
       ->check(CLI::Range(16, 4096))
       ->capture_default_str();
