@@ -7,6 +7,7 @@
 #   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA, then a resume to TRAIN_RESUME_STEPS; the run folder packed as run.tar.gz
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
+#   BASELINE_SRC=dir: build that source tree's hexnav_bench (git archive of an older commit) and add it to BASELINE_BENCH
 #   dist: the data-parallel tests ([dist]) on CUDA with NCCL at world size 1 and Gloo at world size 2 on one GPU,
 #         then the all-reduce's share of a paper-size HEX-PMA update for each (collectives.json, DIST_STEPS env steps)
 #         (needs Gloo's headers: carry .devdeps made by ../shared/tools/device-deps.sh .devdeps libgloo-dev)
@@ -72,10 +73,24 @@ if has build; then
   for t in ${BUILD_TARGETS:-hexnav_gpu_tests hexnav_bench hexnav_torch_tests hexnav_learn_tests hexnav_bench_learn hexnav _hexnav}; do
     ninja -C $build -t query $t >/dev/null 2>&1 && targets+=($t)
   done
+  # BASELINE_SRC: an older commit's source tree (git archive REV); its
+  # benchmark is built beside this one and run after it (BASELINE_BENCH).
+  if [[ -n ${BASELINE_SRC:-} ]]; then
+    (cmake -S "$BASELINE_SRC" -B build/baseline -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 \
+       -DHEXNAV_TORCH=OFF -DHEXNAV_PYTHON=OFF -DHEXNAV_TESTS=OFF && cmake --build build/baseline -j "$jobs" --target hexnav_bench) \
+      >"$OUT/baseline_build.log" 2>&1 &
+    baseline_pid=$!
+  fi
   if cmake --build $build -j "$jobs" --target "${targets[@]}" -- -k 0 >"$OUT/build.log" 2>&1; then
     result[build]="ok (${targets[*]})"
   else
     result[build]=FAILED
+  fi
+  if [[ -n ${baseline_pid:-} ]]; then
+    if wait $baseline_pid; then
+      cp build/baseline/perf/hexnav_bench build/baseline/hexnav_bench_baseline
+      BASELINE_BENCH="${BASELINE_BENCH:-} build/baseline/hexnav_bench_baseline"
+    else result[baseline]="build FAILED "; tail -n 5 "$OUT/baseline_build.log"; fi
   fi
   grep -E "error|FAILED" "$OUT/build.log" | head -n 30
   echo "build: ${result[build]} after $(( $(date +%s) - t_start )) s"

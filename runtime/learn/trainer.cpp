@@ -156,45 +156,62 @@ struct Interval {
   int64_t fresh_before = 0, resets_before = 0;
 };
 
+// Every setting of TrainConfig once: its JSON name (that of config.json and
+// --config) and its field. The JSON in both directions follows from it.
+template <class Config, class F>
+void for_each_train_setting(Config& c, F&& f) {
+  f("encoder", c.encoder);
+  f("size", c.size);
+  f("device", c.device);
+  f("seed", c.seed);
+  f("envs", c.envs);
+  f("regime", c.regime);
+  f("generators", c.generators);
+  f("budget", c.budget);
+  f("pool_size", c.pool_size);
+  f("refresh_steps", c.refresh_steps);
+  f("bounded_seeds", c.bounded_seeds);
+  f("t_max", c.t_max);
+  f("fixed_difficulty", c.fixed_difficulty);
+  f("no_sight_probability", c.no_sight_probability);
+  f("num_threads", c.num_threads);
+  f("steps", c.steps);
+  f("batch", c.batch);
+  f("updates_per_transition", c.updates_per_transition);
+  f("replay", c.replay);
+  f("warmup", c.warmup);
+  f("actor_lr", c.actor_lr);
+  f("critic_lr", c.critic_lr);
+  f("alpha_lr", c.alpha_lr);
+  f("initial_alpha", c.initial_alpha);
+  f("target_entropy", c.target_entropy);
+  f("tau", c.tau);
+  f("discount_start", c.discount_start);
+  f("discount_end", c.discount_end);
+  f("discount_steps", c.discount_steps);
+  f("out", c.out);
+  f("log_every", c.log_every);
+  f("checkpoint_every", c.checkpoint_every);
+  f("keep_checkpoints", c.keep_checkpoints);
+  f("progress", c.progress);
+  f("zero_triangle_features", c.zero_triangle_features);
+  f("cuda_graph", c.cuda_graph);
+  f("precision", c.precision);
+}
+
+// A field as JSON (enums by their names) and back.
+template <class T>
+nlohmann::json json_value(const T& v) { return v; }
+nlohmann::json json_value(EncoderKind v) { return encoder_kind_name(v); }
+nlohmann::json json_value(ModelSize v) { return model_size_name(v); }
+template <class T>
+void read_json_value(const nlohmann::json& j, T* v) { *v = j.get<T>(); }
+void read_json_value(const nlohmann::json& j, EncoderKind* v) { *v = parse_encoder_kind(j.get<std::string>()); }
+void read_json_value(const nlohmann::json& j, ModelSize* v) { *v = parse_model_size(j.get<std::string>()); }
+
 std::string json_of(const TrainConfig& c) {
   nlohmann::json j;
-  j["encoder"] = encoder_kind_name(c.encoder);
-  j["size"] = model_size_name(c.size);
-  j["device"] = c.device;
-  j["seed"] = c.seed;
-  j["envs"] = c.envs;
-  j["regime"] = c.regime;
-  j["generators"] = c.generators;
-  j["budget"] = c.budget;
-  j["pool_size"] = c.pool_size;
-  j["refresh_steps"] = c.refresh_steps;
-  j["bounded_seeds"] = c.bounded_seeds;
-  j["t_max"] = c.t_max;
-  j["fixed_difficulty"] = c.fixed_difficulty;
-  j["no_sight_probability"] = c.no_sight_probability;
-  j["num_threads"] = c.num_threads;
-  j["steps"] = c.steps;
-  j["batch"] = c.batch;
-  j["updates_per_transition"] = c.updates_per_transition;
-  j["replay"] = c.replay;
-  j["warmup"] = c.warmup;
-  j["actor_lr"] = c.actor_lr;
-  j["critic_lr"] = c.critic_lr;
-  j["alpha_lr"] = c.alpha_lr;
-  j["initial_alpha"] = c.initial_alpha;
-  j["target_entropy"] = c.target_entropy;
-  j["tau"] = c.tau;
-  j["discount_start"] = c.discount_start;
-  j["discount_end"] = c.discount_end;
-  j["discount_steps"] = c.discount_steps;
-  j["out"] = c.out;
-  j["log_every"] = c.log_every;
-  j["checkpoint_every"] = c.checkpoint_every;
-  j["keep_checkpoints"] = c.keep_checkpoints;
-  j["progress"] = c.progress;
-  j["zero_triangle_features"] = c.zero_triangle_features;
-  j["cuda_graph"] = c.cuda_graph;
-  j["precision"] = c.precision;
+  for_each_train_setting(c, [&](const char* name, const auto& field) { j[name] = json_value(field); });
   return j.dump(2);
 }
 
@@ -870,44 +887,13 @@ TrainConfig train_config_from_json(const std::string& text, TrainConfig c) {
     const std::string& k = it.key();
     const nlohmann::json& v = it.value();
     try {
-      if (k == "encoder") c.encoder = parse_encoder_kind(v.get<std::string>());
-      else if (k == "size") c.size = parse_model_size(v.get<std::string>());
-      else if (k == "device") c.device = v.get<std::string>();
-      else if (k == "seed") c.seed = v.get<uint64_t>();
-      else if (k == "envs") c.envs = v.get<int32_t>();
-      else if (k == "regime") c.regime = v.get<std::string>();
-      else if (k == "generators") c.generators = v.get<std::vector<std::string>>();
-      else if (k == "budget") c.budget = v.get<std::string>();
-      else if (k == "pool_size") c.pool_size = v.get<int32_t>();
-      else if (k == "refresh_steps") c.refresh_steps = v.get<int32_t>();
-      else if (k == "bounded_seeds") c.bounded_seeds = v.get<int32_t>();
-      else if (k == "t_max") c.t_max = v.get<int32_t>();
-      else if (k == "fixed_difficulty") c.fixed_difficulty = v.get<float>();
-      else if (k == "no_sight_probability") c.no_sight_probability = v.get<float>();
-      else if (k == "num_threads") c.num_threads = v.get<int32_t>();
-      else if (k == "steps") c.steps = v.get<int64_t>();
-      else if (k == "batch") c.batch = v.get<int64_t>();
-      else if (k == "updates_per_transition") c.updates_per_transition = v.get<double>();
-      else if (k == "replay") c.replay = v.get<int64_t>();
-      else if (k == "warmup") c.warmup = v.get<int64_t>();
-      else if (k == "actor_lr") c.actor_lr = v.get<double>();
-      else if (k == "critic_lr") c.critic_lr = v.get<double>();
-      else if (k == "alpha_lr") c.alpha_lr = v.get<double>();
-      else if (k == "initial_alpha") c.initial_alpha = v.get<double>();
-      else if (k == "target_entropy") c.target_entropy = v.get<double>();
-      else if (k == "tau") c.tau = v.get<double>();
-      else if (k == "discount_start") c.discount_start = v.get<double>();
-      else if (k == "discount_end") c.discount_end = v.get<double>();
-      else if (k == "discount_steps") c.discount_steps = v.get<int64_t>();
-      else if (k == "out") c.out = v.get<std::string>();
-      else if (k == "log_every") c.log_every = v.get<int64_t>();
-      else if (k == "checkpoint_every") c.checkpoint_every = v.get<int64_t>();
-      else if (k == "keep_checkpoints") c.keep_checkpoints = v.get<int32_t>();
-      else if (k == "progress") c.progress = v.get<bool>();
-      else if (k == "zero_triangle_features") c.zero_triangle_features = v.get<bool>();
-      else if (k == "cuda_graph") c.cuda_graph = v.get<bool>();
-      else if (k == "precision") c.precision = v.get<std::string>();
-      else throw Error("training configuration: unknown setting \"" + k + "\"");
+      bool known = false;
+      for_each_train_setting(c, [&](const char* name, auto& field) {
+        if (k != name) return;
+        read_json_value(v, &field);
+        known = true;
+      });
+      if (!known) throw Error("training configuration: unknown setting \"" + k + "\"");
     } catch (const nlohmann::json::exception& e) {
       throw Error("training configuration: \"" + k + "\" = " + v.dump() + " has the wrong type (" + e.what() + ")");
     } catch (const std::invalid_argument& e) {
