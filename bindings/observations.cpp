@@ -3,7 +3,7 @@
 #include <cstring>
 
 #include "common.h"
-#include "obs/features.h"
+#include "obs/obs_layout.h"
 
 using namespace nb::literals;
 
@@ -79,74 +79,34 @@ nb::dict observe(PyMap& map, nb::handle agent, nb::handle goal, nb::handle obs, 
 
   const PreparedMap& prepared = map.prepared_map();
   const MapView view = view_of(prepared);
+  const ObsSettings settings = obs_settings_of(c);
   const RasterStatics* statics = c.obs == ObsKind::raster ? &map.raster_statics(c.raster) : nullptr;
 
-  auto shape_of = [&](std::vector<size_t> row) {
-    if (batched) row.insert(row.begin(), n);
-    return row;
-  };
+  // The buffers of observation_layout (the environment's obs/ buffers), as
+  // NumPy arrays named without "obs/", with a leading n when batched.
+  std::vector<BufferView> buffers = observation_layout(settings, int64_t(n));
   nb::dict out;
-  const size_t M = size_t(c.hex.M), K = size_t(c.hex.K_cell), N = size_t(c.tris.n_max);
-  const size_t G = size_t(c.raster.G), P = size_t(c.raster.P), F = size_t(kTriangleFeatures);
-  switch (c.obs) {
-    case ObsKind::hex: {
-      auto E = new_numpy_array<float>(shape_of({M, K, F}));
-      auto tri_mask = new_numpy_array<uint8_t>(shape_of({M, K}));
-      auto centers = new_numpy_array<float>(shape_of({M, 2}));
-      auto cell_mask = new_numpy_array<uint8_t>(shape_of({M}));
-      auto nav = new_numpy_array<float>(shape_of({size_t(kNavFeatures)}));
-      {
-        nb::gil_scoped_release release;
-        HexScratch scratch;
-        for (size_t i = 0; i < n; ++i) {
-          build_hex_observation(view, agents[i], goals[goal_shared ? 0 : i], c.hex, scratch, E.data + i * M * K * F,
-                                tri_mask.data + i * M * K, centers.data + i * M * 2, cell_mask.data + i * M,
-                                nav.data + i * kNavFeatures);
-        }
-      }
-      out["E"] = E.array;
-      out["tri_mask"] = tri_mask.array;
-      out["centers"] = centers.array;
-      out["cell_mask"] = cell_mask.array;
-      out["nav"] = nav.array;
-      break;
+  for (BufferView& b : buffers) {
+    std::vector<size_t> shape(b.shape.begin() + (batched ? 0 : 1), b.shape.end());
+    nb::object array;
+    if (b.dtype == DType::float32) {
+      auto a = new_numpy_array<float>(shape);
+      b.data = a.data, array = a.array;
+    } else if (b.dtype == DType::uint8) {
+      auto a = new_numpy_array<uint8_t>(shape);
+      b.data = a.data, array = a.array;
+    } else {
+      fail("observe: internal error, buffer " + b.name + " has dtype " + dtype_name(b.dtype));
     }
-    case ObsKind::tris: {
-      auto T = new_numpy_array<float>(shape_of({N, F}));
-      auto mask = new_numpy_array<uint8_t>(shape_of({N}));
-      auto nav = new_numpy_array<float>(shape_of({size_t(kNavFeatures)}));
-      {
-        nb::gil_scoped_release release;
-        TrisScratch scratch;
-        for (size_t i = 0; i < n; ++i) {
-          build_tris_observation(view, agents[i], goals[goal_shared ? 0 : i], c.tris, scratch, T.data + i * N * F,
-                                 mask.data + i * N, nav.data + i * kNavFeatures);
-        }
-      }
-      out["T"] = T.array;
-      out["mask"] = mask.array;
-      out["nav"] = nav.array;
-      break;
+    out[b.name.substr(b.name.find('/') + 1).c_str()] = array;
+  }
+  const ObservationOutputs outputs = bind_observation_outputs(settings, buffers);
+  {
+    nb::gil_scoped_release release;
+    ObsScratch scratch;
+    for (size_t i = 0; i < n; ++i) {
+      build_observation(settings, outputs, int64_t(i), view, statics, agents[i], goals[goal_shared ? 0 : i], scratch);
     }
-    case ObsKind::raster: {
-      auto global = new_numpy_array<float>(shape_of({4, G, G}));
-      auto local = new_numpy_array<float>(shape_of({4, P, P}));
-      auto nav = new_numpy_array<float>(shape_of({size_t(kNavFeatures)}));
-      {
-        nb::gil_scoped_release release;
-        for (size_t i = 0; i < n; ++i) {
-          build_raster_observation(view, *statics, agents[i], goals[goal_shared ? 0 : i], c.raster, c.task,
-                                   global.data + i * 4 * G * G, local.data + i * 4 * P * P,
-                                   nav.data + i * kNavFeatures);
-        }
-      }
-      out["global"] = global.array;
-      out["local"] = local.array;
-      out["nav"] = nav.array;
-      break;
-    }
-    case ObsKind::none:
-      break;
   }
   return out;
 }
