@@ -4,9 +4,11 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "core/error.h"
+#include "env/batch_env.h"
 #include "learn/checkpoint_files.h"
 #include "learn/sac.h"
 #include "learn/trainer.h"
@@ -14,6 +16,7 @@
 #include "maps/map_view.h"
 #include "obs/cpu_obs.h"
 #include "obs/features.h"
+#include "obs/obs_layout.h"
 #include "tensors/torch_tensors.h"
 
 namespace hexnav::learn {
@@ -117,13 +120,6 @@ class LearnedPolicy final : public eval::Policy {
   EnvConfig m_obs;
 };
 
-torch::Tensor from_floats(const std::vector<float>& v, std::vector<int64_t> shape) {
-  return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).clone();
-}
-torch::Tensor from_bytes(const std::vector<uint8_t>& v, std::vector<int64_t> shape) {
-  return torch::from_blob(const_cast<uint8_t*>(v.data()), shape, torch::kUInt8).clone();
-}
-
 }  // namespace
 
 std::string resolve_checkpoint(const std::string& run_dir, const std::string& checkpoint) {
@@ -169,37 +165,29 @@ eval::Saliency policy_saliency(const LearnedPolicyOptions& o, const Map& map, Ve
   s.hex.K_cell = int32_t(a.model.K_cell);
   s.agent = agent;
   s.goal = goal;
-  ObsBatch obs;
-  std::vector<float> nav(kNavFeatures);
-  torch::Tensor features;
-  if (kind == "hex") {
-    const int64_t M = s.hex.M, K = s.hex.K_cell;
-    std::vector<float> E(size_t(M * K * kTriangleFeatures)), centers(size_t(M * 2));
-    std::vector<uint8_t> tri_mask(static_cast<size_t>(M * K));
-    s.cell_mask.assign(size_t(M), 0);
-    HexScratch scratch;
-    build_hex_observation(view, agent, goal, s.hex, scratch, E.data(), tri_mask.data(), centers.data(),
-                          s.cell_mask.data(), nav.data());
-    s.triangle_id.assign(size_t(M * K), -1);
-    s.cell_of_row.assign(size_t(M), Axial{});
-    hex_kept_triangle_ids(scratch, s.hex, s.triangle_id.data(), s.cell_of_row.data());
-    features = from_floats(E, {1, M, K, kTriangleFeatures});
-    obs.tri_mask = from_bytes(tri_mask, {1, M, K});
-    obs.centers = from_floats(centers, {1, M, 2});
-    obs.cell_mask = from_bytes(s.cell_mask, {1, M});
-  } else {
-    const int64_t N = env.tris.n_max;
-    std::vector<float> T(size_t(N * kTriangleFeatures));
-    std::vector<uint8_t> mask(static_cast<size_t>(N));
-    TrisScratch scratch;
-    build_tris_observation(view, agent, goal, env.tris, scratch, T.data(), mask.data(), nav.data());
-    s.triangle_id.assign(size_t(N), -1);
-    tris_kept_triangle_ids(scratch, env.tris, view.num_triangles, s.triangle_id.data());
-    features = from_floats(T, {1, N, kTriangleFeatures});
-    obs.mask = from_bytes(mask, {1, N});
+  // the observation as observe_states builds it (observation_layout's
+  // buffers, one row), with the map triangle of every row
+  ObsSettings settings = obs_settings_of(env);
+  settings.hex = s.hex;
+  std::vector<BufferView> buffers = observation_layout(settings, 1);
+  std::map<std::string, torch::Tensor> tensors;
+  for (BufferView& b : buffers) {
+    const torch::Tensor t = torch::zeros(b.shape, b.dtype == DType::uint8 ? torch::kUInt8 : torch::kFloat32);
+    b.data = t.data_ptr();
+    tensors[b.name] = t;
   }
-  obs.nav = from_floats(nav, {1, kNavFeatures});
-  features.requires_grad_(true);
+  ObsScratch scratch;
+  KeptTriangles kept;
+  build_observation(settings, bind_observation_outputs(settings, buffers), 0, view, nullptr, agent, goal, scratch,
+                    &kept);
+  s.triangle_id = kept.triangle;
+  s.cell_of_row = kept.cell;
+  ObsBatch obs = obs_batch_from(tensors);
+  if (kind == "hex") {
+    const torch::Tensor cell_mask = obs.cell_mask.reshape({-1});
+    s.cell_mask.assign(cell_mask.data_ptr<uint8_t>(), cell_mask.data_ptr<uint8_t>() + cell_mask.numel());
+  }
+  const torch::Tensor features = (kind == "hex" ? obs.E : obs.T).requires_grad_(true);
   // a control run sees zeroed geometry; its gradient is still taken at the zeros it saw
   torch::Tensor seen = a.train.zero_triangle_features ? features * 0 : features;
   if (kind == "hex") obs.E = seen; else obs.T = seen;
