@@ -140,7 +140,7 @@ RunRecord read_run_record(const std::string& dir) {
   take("bounded_seeds", &r.bounded_seeds);
   take("t_max", &r.t_max);
   take("no_sight_probability", &r.no_sight_probability);
-  take("zero_triangle_features", &r.zero_triangle_features);
+  take("zero_geometry", &r.zero_geometry);
   if (r.regime != "bounded" && r.regime != "unbounded") {
     throw Error(config_path.string() + ": regime = \"" + r.regime + "\" (expected bounded or unbounded)");
   }

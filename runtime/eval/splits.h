@@ -43,7 +43,7 @@ struct RunRecord {
   int32_t bounded_seeds = 1000;         // bounded: seeds 0 .. bounded_seeds - 1 of each generator
   int32_t t_max = 256;                  // episode length limit of the run
   float no_sight_probability = 0.5f;    // the reset sampler's line-of-sight coin, times t
-  bool zero_triangle_features = false;  // a control run (the learned policy applies it too)
+  bool zero_geometry = false;  // a control run (the learned policy applies it too)
   std::vector<int32_t> map_ids;         // map_ids.json, sorted ascending (unbounded: stream indices)
 };
 

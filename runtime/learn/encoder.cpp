@@ -45,7 +45,8 @@ ObsBatch ObsBatch::index_select(const torch::Tensor& index) const {
 }
 
 ObsBatch zero_geometry(ObsBatch obs) {
-  for (torch::Tensor* t : {&obs.E, &obs.T, &obs.global, &obs.local})
+  for (torch::Tensor* t : {&obs.E, &obs.tri_mask, &obs.centers, &obs.cell_mask, &obs.T, &obs.mask, &obs.global,
+                           &obs.local})
     if (t->defined()) *t = torch::zeros_like(*t);
   return obs;
 }

@@ -44,8 +44,10 @@ struct ObsBatch {
 // ...) in an ObsBatch, aliasing them; other names are ignored.
 ObsBatch obs_batch_from(const std::map<std::string, torch::Tensor>& tensors);
 
-// `obs` with its geometry zeroed (triangle features and rasters; the masks
-// and the navigation vector kept): what a control run's networks see.
+// `obs` with all its geometry zeroed, only the navigation vector kept: what
+// a control run's networks see. Masks and cell centres go too: HEX's cell
+// occupancy alone tells where the obstacles are (tests/learn/
+// test_learn_probe.cpp: line of sight from it at 0.86 accuracy).
 ObsBatch zero_geometry(ObsBatch obs);
 
 // Checks that `obs` holds the fields of `kind`'s observation with the shapes

@@ -110,7 +110,7 @@ class LearnedPolicy final : public eval::Policy {
   }
 
   void step(BatchEnv& env, int32_t) override {
-    const ObsBatch obs = control(obs_batch_from(as_tensors(env)), m.train.zero_triangle_features);
+    const ObsBatch obs = control(obs_batch_from(as_tensors(env)), m.train.zero_geometry);
     const torch::Tensor actions = m.agent->act(obs, /*deterministic=*/true).contiguous();
     step_with(env, actions);
   }
@@ -188,8 +188,9 @@ eval::Saliency policy_saliency(const LearnedPolicyOptions& o, const Map& map, Ve
     s.cell_mask.assign(cell_mask.data_ptr<uint8_t>(), cell_mask.data_ptr<uint8_t>() + cell_mask.numel());
   }
   const torch::Tensor features = (kind == "hex" ? obs.E : obs.T).requires_grad_(true);
-  // a control run sees zeroed geometry; its gradient is still taken at the zeros it saw
-  torch::Tensor seen = a.train.zero_triangle_features ? features * 0 : features;
+  // a control run sees no geometry; its gradient is still taken at the zeros it saw
+  if (a.train.zero_geometry) obs = zero_geometry(std::move(obs));
+  const torch::Tensor seen = a.train.zero_geometry ? features * 0 : features;
   if (kind == "hex") obs.E = seen; else obs.T = seen;
   check_obs_batch(obs, a.train.encoder, a.model);
   auto [mean, log_std] = a.agent->actor()->forward(obs);

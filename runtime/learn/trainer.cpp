@@ -194,7 +194,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("checkpoint_every", c.checkpoint_every);
   f("keep_checkpoints", c.keep_checkpoints);
   f("progress", c.progress);
-  f("zero_triangle_features", c.zero_triangle_features);
+  f("zero_geometry", c.zero_geometry);
   f("cuda_graph", c.cuda_graph);
   f("precision", c.precision);
 }
@@ -441,7 +441,7 @@ class Run {
   fs::path checkpoints_folder() const { return own_folder() / "checkpoints"; }
 
   ObsBatch control(ObsBatch obs) const {
-    return m_config.zero_triangle_features ? zero_geometry(std::move(obs)) : obs;
+    return m_config.zero_geometry ? zero_geometry(std::move(obs)) : obs;
   }
 
   double discount() const {

@@ -52,7 +52,7 @@ struct TrainConfig {
   int64_t checkpoint_every = 100000;
   int32_t keep_checkpoints = 3;
   bool progress = true;           // a progress line on stderr
-  bool zero_triangle_features = false;  // control runs: the encoders see no geometry
+  bool zero_geometry = false;  // control runs: the encoders see no geometry (zero_geometry in encoder.h)
 
   // speed (the same learning; issue 18)
   bool cuda_graph = true;         // CUDA, one process: each update replayed as a captured graph (dense

@@ -132,7 +132,7 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--log-every", log_every)
   HEXNAV_TAKE("--checkpoint-every", checkpoint_every)
   HEXNAV_TAKE("--keep-checkpoints", keep_checkpoints)
-  HEXNAV_TAKE("--zero-triangle-features", zero_triangle_features)
+  HEXNAV_TAKE("--zero-geometry", zero_geometry)
   HEXNAV_TAKE("--initial-alpha", initial_alpha)
   HEXNAV_TAKE("--discount-start", discount_start)
   HEXNAV_TAKE("--discount-end", discount_end)
@@ -214,8 +214,8 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--checkpoint-every", c.checkpoint_every, "Environment steps between checkpoints")
       ->capture_default_str();
   cmd->add_option("--keep-checkpoints", c.keep_checkpoints, "Checkpoints kept")->capture_default_str();
-  cmd->add_flag("--zero-triangle-features", c.zero_triangle_features,
-                "Control run: the encoders see zeroed geometry (triangle features, rasters)");
+  cmd->add_flag("--zero-geometry", c.zero_geometry,
+                "Control run: the encoders see no geometry (triangle features, masks, cell centres, rasters zeroed)");
   cmd->add_option("--nproc", o->nproc,
                   "Data-parallel: run N ranks on this host (torchrun's variables, a store served here); "
                   "envs and batch are split among them")

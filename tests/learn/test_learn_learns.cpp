@@ -77,7 +77,7 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.checkpoint_every = kTrainSteps;
   c.num_threads = 1;
   c.progress = false;
-  c.zero_triangle_features = control;
+  c.zero_geometry = control;
   c.out = out;
   return c;
 }
