@@ -204,3 +204,13 @@ TEST_CASE("a configuration's JSON names what it refuses", "[env][settings]") {
   CHECK(env_config_from_json(R"({"fixed_difficulty": null})").reset.fixed_difficulty < 0);
   CHECK_THROWS_WITH(env_config_from_json(R"({"t_max": null})"), Catch::Contains("t_max = None is not allowed"));
 }
+
+TEST_CASE("the test family wall-gap is a training generator, accepted though not listed", "[env][settings]") {
+  EnvConfig c = env_config_from_json(R"({"generators": ["wall-gap", "forest"]})");
+  CHECK(c.generators == std::vector<std::string>{"wall-gap", "forest"});
+  CHECK_NOTHROW(validate_config(c));
+  EnvConfig typo;
+  typo.generators = {"wall-gaps"};
+  CHECK_THROWS_WITH(validate_config(typo),
+                    Catch::Contains("unknown generator \"wall-gaps\"") && !Catch::Contains("wall-gap,"));
+}

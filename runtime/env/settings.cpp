@@ -396,6 +396,7 @@ std::vector<Setting> build_table() {
                                                       return c.generators;
                                                     }));
     s.choices = generator_names();
+    s.unlisted_choices = test_generator_names();
     s.choice_noun = "generator";
     s.generated_maps_only = true;
   }
@@ -582,6 +583,7 @@ void check_setting(const Setting& s, const SettingValue& v) {
     for (const std::string& w : *list) {
       bool known = false;
       for (const std::string& c : s.choices) known = known || c == w;
+      for (const std::string& c : s.unlisted_choices) known = known || c == w;
       if (!known) {
         throw Error("invalid environment setting: unknown " + s.choice_noun + " \"" + w + "\" (known: " +
                     joined(s.choices) + ")");

@@ -56,6 +56,9 @@ struct Setting {
   // integer: also at most kThreadsPerCore x the machine's cores (0 = all cores).
   bool thread_count = false;
   std::vector<std::string> choices;  // choice: the allowed words
+  // text_list: words accepted beside the choices but not listed (the test
+  // family wall-gap among the generators)
+  std::vector<std::string> unlisted_choices;
   std::string choice_noun;           // choice: what a word names, for messages ("an observation kind")
   std::string none_means;            // what None / null means, or empty when they are not allowed
   bool observation = false;          // read by the observation builders (Python observe() accepts it)

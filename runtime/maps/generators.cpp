@@ -289,6 +289,15 @@ const std::vector<std::string>& generator_names() {
   return names;
 }
 
+const std::vector<std::string>& test_generator_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (size_t i = kPaperFamilies; i < sizeof(kFamilies) / sizeof(kFamilies[0]); ++i) v.push_back(kFamilies[i].name);
+    return v;
+  }();
+  return names;
+}
+
 bool is_generator(const std::string& name) { return family_index(name) >= 0; }
 
 std::vector<Polygon> generate_polygons(const std::string& name, uint64_t seed, const Budget& budget) {

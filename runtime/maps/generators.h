@@ -23,8 +23,10 @@ std::string budget_name(const Budget& budget);
 
 // forest, ruins, hex-forest, dungeon, city, office, maze, teotihuacan.
 const std::vector<std::string>& generator_names();
-// is_generator also accepts the test family "wall-gap" (one wall across D with
-// one gap), which generator_names() does not list.
+// The test families, generated and trained on when named but not listed by
+// generator_names(): wall-gap (one wall across D with one gap).
+const std::vector<std::string>& test_generator_names();
+// Any of generator_names() and test_generator_names().
 bool is_generator(const std::string& name);
 
 // The raw polygons of family `name` for (seed, budget); throws hexnav::Error
