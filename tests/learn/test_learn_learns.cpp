@@ -42,6 +42,13 @@ constexpr float kEvalDifficulty = 0.25f;  // the evaluated tasks (held-out maps)
 constexpr int64_t kTrainSteps = 14000;    // environment steps of each training
 constexpr double kTrainSeconds = 1500;    // at most, per training
 
+// HEXNAV_LEARNS_STEPS=N trains N environment steps instead (longer runs by
+// hand; the time limit grows in proportion).
+int64_t train_steps() {
+  const char* text = std::getenv("HEXNAV_LEARNS_STEPS");
+  return text ? std::max<int64_t>(1000, std::atoll(text)) : kTrainSteps;
+}
+
 // The test's run: the small configuration on wall-gap at a fixed
 // difficulty, with DESIGN section 2's line-of-sight coin at full strength
 // (no_sight_probability = 1: a task has no line of sight with probability
@@ -64,8 +71,8 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.t_max = 100;
   c.fixed_difficulty = kTrainDifficulty;
   c.no_sight_probability = 1.0f;
-  c.steps = kTrainSteps;
-  c.discount_steps = kTrainSteps;
+  c.steps = train_steps();
+  c.discount_steps = c.steps;
   c.warmup = 2000;
   c.batch = 64;
   c.updates_per_transition = 0.25;  // replay ratio 16
@@ -74,7 +81,7 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.alpha_lr = 3e-3;
   c.target_entropy = -2.0;
   c.log_every = 4096;
-  c.checkpoint_every = kTrainSteps;
+  c.checkpoint_every = c.steps;
   c.num_threads = 1;
   c.progress = false;
   c.zero_geometry = control;
@@ -177,7 +184,7 @@ TEST_CASE("HEX-PMA learns to pass the gap: twice the straight-to-goal policy and
     const pid_t a = start_training(geometry), b = start_training(control);
     REQUIRE(a > 0);
     REQUIRE(b > 0);
-    const bool geometry_ok = wait_for(a, kTrainSeconds), control_ok = wait_for(b, 60);
+    const bool geometry_ok = wait_for(a, kTrainSeconds * double(train_steps()) / double(kTrainSteps)), control_ok = wait_for(b, 60);
     INFO("training logs: " << geometry.out << ".log, " << control.out << ".log");
     REQUIRE(geometry_ok);
     REQUIRE(control_ok);
