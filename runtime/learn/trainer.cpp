@@ -154,6 +154,14 @@ struct Interval {
   double seconds = 0;
   torch::Tensor loss_sums;  // [7]: critic, actor, temperature, alpha, entropy, q1, discount
   int64_t fresh_before = 0, resets_before = 0;
+
+  // The integer counters, in the order of a checkpoint's "interval_counts".
+  template <class F>
+  void for_each_count(F&& f) {
+    for (int64_t* c : {&episodes, &successes, &collisions, &timeouts, &length_sum, &updates, &env_steps,
+                       &fresh_before, &resets_before})
+      f(*c);
+  }
 };
 
 // Every setting of TrainConfig once: its JSON name (that of config.json and
@@ -370,16 +378,14 @@ class Run {
     m_episode_length.copy_(scalar("episode_length"));
     m_first_bad_update.copy_(scalar("first_bad_update"));
     const torch::Tensor counts = scalar("interval_counts");
+    int64_t n = 0;
+    m_interval.for_each_count([&](int64_t&) { ++n; });
+    if (counts.numel() != n) {
+      throw Error("checkpoint " + checkpoint + ": interval_counts holds " + std::to_string(counts.numel()) +
+                  " counters, expected " + std::to_string(n));
+    }
     const int64_t* c = counts.data_ptr<int64_t>();
-    m_interval.episodes = c[0];
-    m_interval.successes = c[1];
-    m_interval.collisions = c[2];
-    m_interval.timeouts = c[3];
-    m_interval.length_sum = c[4];
-    m_interval.updates = c[5];
-    m_interval.env_steps = c[6];
-    m_interval.fresh_before = c[7];
-    m_interval.resets_before = c[8];
+    m_interval.for_each_count([&](int64_t& x) { x = *c++; });
     m_interval.seconds = scalar("interval_seconds").item<double>();
     m_interval.loss_sums.copy_(scalar("interval_losses"));
     const torch::Tensor ids = scalar("map_ids_used");
@@ -735,12 +741,9 @@ class Run {
     ar.write("action_generator", m_action_generator.get_state());
     ar.write("episode_length", m_episode_length.to(torch::kCPU));
     ar.write("first_bad_update", m_first_bad_update.to(torch::kCPU));
-    ar.write("interval_counts",
-             torch::tensor(std::vector<int64_t>{m_interval.episodes, m_interval.successes, m_interval.collisions,
-                                                m_interval.timeouts, m_interval.length_sum, m_interval.updates,
-                                                m_interval.env_steps, m_interval.fresh_before,
-                                                m_interval.resets_before},
-                           torch::kInt64));
+    std::vector<int64_t> counts;
+    m_interval.for_each_count([&](int64_t& x) { counts.push_back(x); });
+    ar.write("interval_counts", torch::tensor(counts, torch::kInt64));
     ar.write("interval_seconds", torch::tensor(m_interval.seconds + (now_seconds() - m_segment_start), torch::kFloat64));
     ar.write("interval_losses", m_interval.loss_sums.to(torch::kCPU));
     std::vector<int32_t> used(m_map_ids_used.begin(), m_map_ids_used.end());
