@@ -1,15 +1,17 @@
 // It learns, tested so that ignoring geometry cannot pass (issue 17): on
 // wall-gap maps (one wall across D with one gap at a random place, a new map
 // for every episode) the small HEX-PMA must reach at least twice the success
-// of the straight-to-goal policy and of the same training with the triangle
-// features zeroed (the control). The two trainings run side by side, one
-// process and one thread each; the three policies are then evaluated on the
-// same held-out tasks.
+// of the straight-to-goal policy and of the same training with its geometry
+// zeroed (the control: zero_geometry leaves only the navigation vector).
+// The two trainings run side by side, one process and one thread each; the
+// three policies are then evaluated on the same held-out tasks.
 //
-// Hidden ([.]): it does not pass yet, and does not fit CI's 10 minutes. At
-// about 4 small updates per second per core, 3000 updates take 12 minutes;
-// after 1000 updates (perf/RESULTS.md, 2026-12-18) the three rates were
-// 0.137 / 0.106-0.125 / 0.094. Run it by hand:
+// Hidden ([.]): it does not pass yet, and does not fit CI's 10 minutes
+// (3000 updates take about 12 minutes with the two trainings side by side).
+// At 14,000 and 42,016 environment steps (perf/RESULTS.md, 2026-12-22) the
+// three rates were 0.116 / 0.111 / 0.094 and 0.132 / 0.101 / 0.094: the
+// geometry run learns to avoid the wall, not yet to find the gap. Run it by
+// hand (HEXNAV_LEARNS_STEPS=N for a longer budget):
 //   hexnav_learn_tests "[learns]" -s
 #include "learn_test_util.h"
 
