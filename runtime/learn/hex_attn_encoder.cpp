@@ -44,17 +44,11 @@ class HexAttnEncoder : public Encoder {
     if (m_config.pack_slots) {
       // the per-cell networks on occupied cells and their triangles only;
       // an empty cell's CLS output is masked at the grid level, so zero
-      const torch::Tensor cell_index = true_indices(cell_valid);                  // [C]
-      const torch::Tensor cell_tri_valid = tri_valid.index_select(0, cell_index);  // [C, K]
-      const int64_t C = cell_index.size(0), F = obs.E.size(3);
-      const torch::Tensor features = obs.E.reshape({N * M, K, F}).index_select(0, cell_index);  // [C, K, F]
-      const torch::Tensor tokens =
-          on_rows(features.reshape({C * K, F}), true_indices(cell_tri_valid),
-                  [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); })
-              .view({C, K, D});                                                    // [C, K, D]
-      auto [x, x_valid] = prepend_token(m_cell_cls, tokens, cell_tri_valid);       // [C, K+1, D], [C, K+1]
+      const PackedCells p = pack_hex_cells(obs.E, cell_valid, tri_valid, D,
+                                           [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); });
+      auto [x, x_valid] = prepend_token(m_cell_cls, p.tokens, p.tri_valid);      // [C, K+1, D], [C, K+1]
       x = self_attention(m_cell_attention, x, x_valid);
-      cells = scatter_rows(x.select(1, 0), cell_index, N * M).view({N, M, D});
+      cells = scatter_rows(x.select(1, 0), p.index, N * M).view({N, M, D});
     } else {
       torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});    // [N*M, K, D]
       auto [x, x_valid] = prepend_token(m_cell_cls, tokens, tri_valid);           // [N*M, K+1, D], [N*M, K+1]

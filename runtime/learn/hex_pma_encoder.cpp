@@ -37,15 +37,9 @@ class HexPmaEncoder : public Encoder {
     if (m_config.pack_slots) {
       // the per-cell networks on occupied cells and their triangles only;
       // an empty cell's PMA output is masked in the grid PMA, so zero
-      const torch::Tensor cell_index = true_indices(cell_valid);                    // [C]
-      const torch::Tensor cell_tri_valid = tri_valid.index_select(0, cell_index);    // [C, K]
-      const int64_t C = cell_index.size(0), F = obs.E.size(3);
-      const torch::Tensor features = obs.E.reshape({N * M, K, F}).index_select(0, cell_index);  // [C, K, F]
-      const torch::Tensor tokens =
-          on_rows(features.reshape({C * K, F}), true_indices(cell_tri_valid),
-                  [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); })
-              .view({C, K, D});                                                      // [C, K, D]
-      cells = scatter_rows(m_cell_pma(tokens, cell_tri_valid), cell_index, N * M).view({N, M, S_tri, D});
+      const PackedCells p = pack_hex_cells(obs.E, cell_valid, tri_valid, D,
+                                           [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); });
+      cells = scatter_rows(m_cell_pma(p.tokens, p.tri_valid), p.index, N * M).view({N, M, S_tri, D});
     } else {
       torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});        // [N*M, K, D]
       cells = m_cell_pma(tokens, tri_valid).view({N, M, S_tri, D});

@@ -32,4 +32,25 @@ torch::Tensor on_rows(const torch::Tensor& x, const torch::Tensor& index, F&& f)
   return scatter_rows(f(x.index_select(0, index)), index, x.size(0));
 }
 
+// HEX's occupied cells with their triangle tokens, for the per-cell
+// networks of HEX-PMA and HEX-ATTN: of E [N, M, K, F] and the masks
+// cell_valid [N, M] and tri_valid [N*M, K] (bool), the occupied cells'
+// indices [C] into N*M, their slot masks [C, K], and encode (rows [n, F] ->
+// [n, D]) of their occupied slots' features, in zeros elsewhere [C, K, D].
+struct PackedCells {
+  torch::Tensor index, tri_valid, tokens;
+};
+template <class Encode>
+PackedCells pack_hex_cells(const torch::Tensor& E, const torch::Tensor& cell_valid, const torch::Tensor& tri_valid,
+                           int64_t D, Encode&& encode) {
+  const int64_t K = E.size(2), F = E.size(3);
+  PackedCells p;
+  p.index = true_indices(cell_valid);
+  p.tri_valid = tri_valid.index_select(0, p.index);
+  const int64_t C = p.index.size(0);
+  const torch::Tensor features = E.reshape({-1, K, F}).index_select(0, p.index);  // [C, K, F]
+  p.tokens = on_rows(features.reshape({C * K, F}), true_indices(p.tri_valid), encode).view({C, K, D});
+  return p;
+}
+
 }  // namespace hexnav::learn
