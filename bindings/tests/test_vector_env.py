@@ -186,14 +186,12 @@ def test_bad_actions_raise_and_change_no_state(actions, reason):
         np.testing.assert_array_equal(before[k], after[k], err_msg=k)
 
 
+# Every setting's refusals are test_settings.py's (on _BatchEnv); here only
+# that VectorEnv passes them through, one of each kind.
 @pytest.mark.parametrize(
     "settings, reason",
     [
         ({"M": 0}, "M = 0"),
-        ({"s": -1}, "s = -1"),
-        ({"K_cell": 0}, "K_cell = 0"),
-        ({"R": -1}, "R = -1"),
-        ({"generators": []}, "generator list is empty"),
         ({"generators": ["nope"]}, 'unknown generator "nope"'),
         ({"obs": "pixels"}, 'obs = "pixels"'),
         ({"colour": "red"}, 'unknown environment setting "colour"'),
