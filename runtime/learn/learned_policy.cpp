@@ -170,12 +170,7 @@ eval::Saliency policy_saliency(const LearnedPolicyOptions& o, const Map& map, Ve
   ObsSettings settings = obs_settings_of(env);
   settings.hex = s.hex;
   std::vector<BufferView> buffers = observation_layout(settings, 1);
-  std::map<std::string, torch::Tensor> tensors;
-  for (BufferView& b : buffers) {
-    const torch::Tensor t = torch::zeros(b.shape, b.dtype == DType::uint8 ? torch::kUInt8 : torch::kFloat32);
-    b.data = t.data_ptr();
-    tensors[b.name] = t;
-  }
+  const std::map<std::string, torch::Tensor> tensors = new_cpu_tensors(buffers);
   ObsScratch scratch;
   KeptTriangles kept;
   build_observation(settings, bind_observation_outputs(settings, buffers), 0, view, nullptr, agent, goal, scratch,

@@ -25,6 +25,17 @@ torch::Tensor as_tensor(const BufferView& v) {
   return torch::from_blob(v.data, v.shape, options);
 }
 
+std::map<std::string, torch::Tensor> new_cpu_tensors(std::vector<BufferView>& views) {
+  std::map<std::string, torch::Tensor> out;
+  for (BufferView& v : views) {
+    const torch::Tensor t = torch::zeros(v.shape, torch::TensorOptions().dtype(torch_dtype(v.dtype)));
+    v.data = t.data_ptr();
+    v.device = DeviceKind::cpu;
+    out.emplace(v.name, t);
+  }
+  return out;
+}
+
 std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env) {
   std::map<std::string, torch::Tensor> out;
   for (const BufferView& v : env.buffers()) out.emplace(v.name, as_tensor(v));

@@ -5,6 +5,7 @@
 // learner that includes LibTorch.
 #include <map>
 #include <string>
+#include <vector>
 
 #include <torch/types.h>
 
@@ -18,6 +19,11 @@ torch::Tensor as_tensor(const BufferView& view);
 
 // Every buffer of `env` by name ("obs/E", "reward", "state/position", ...).
 std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
+
+// New zeroed CPU tensors for `views` (a layout without data, e.g.
+// observation_layout), by the views' names; each view's data is pointed at
+// its tensor, so builders can write through the views.
+std::map<std::string, torch::Tensor> new_cpu_tensors(std::vector<BufferView>& views);
 
 // Steps `env` with actions from a float32 [B, 2] tensor on the env's device;
 // TORCH_CHECK-style errors print the actual shape, dtype and device. On

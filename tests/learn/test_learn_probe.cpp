@@ -22,6 +22,7 @@
 #include "maps/prepared.h"
 #include "obs/cpu_obs.h"
 #include "obs/obs_layout.h"
+#include "tensors/torch_tensors.h"
 
 using namespace hexnav;
 using namespace hexnav::learn;
@@ -42,12 +43,7 @@ ProbeData probe_data(EncoderKind kind, uint64_t first_seed, int maps, int pairs_
   const ObsSettings settings = obs_settings_of(env_config_of(t));
   const int64_t n = int64_t(maps) * pairs_per_map;
   std::vector<BufferView> buffers = observation_layout(settings, n);
-  std::map<std::string, torch::Tensor> tensors;
-  for (BufferView& b : buffers) {
-    const torch::Tensor x = torch::zeros(b.shape, b.dtype == DType::uint8 ? torch::kUInt8 : torch::kFloat32);
-    b.data = x.data_ptr();
-    tensors[b.name] = x;
-  }
+  const std::map<std::string, torch::Tensor> tensors = new_cpu_tensors(buffers);
   const ObservationOutputs out = bind_observation_outputs(settings, buffers);
   std::vector<float> label(static_cast<size_t>(n));
   std::mt19937_64 rng(first_seed);
