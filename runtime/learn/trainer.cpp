@@ -24,6 +24,7 @@
 #include "learn/checkpoint_files.h"
 #include "learn/distributed.h"
 #include "learn/graphed_update.h"
+#include "learn/hindsight.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
 #include "maps/generators.h"
@@ -46,7 +47,8 @@ constexpr uint32_t kReplayPurpose = uint32_t(RngPurpose::user) + 1;
 // Compact transitions (map id, x, g, a, r, x', terminated) on the training
 // device, written a vector step (B rows) at a time into a ring of whole
 // steps; the maps the rows name are pinned in the env's map store while the
-// rows live.
+// rows live. Each row's step within its episode stays on the host, for
+// hindsight goals (learn/hindsight.h).
 class Replay {
  public:
   Replay(int64_t capacity, int32_t B, torch::Device device) : m_B(B), m_steps(std::max<int64_t>(1, capacity / B)) {
@@ -59,17 +61,20 @@ class Replay {
     r = torch::zeros({rows}, f);
     x2 = torch::zeros({rows, 2}, f);
     term = torch::zeros({rows}, f);
+    step_in_episode.assign(size_t(rows), 0);
   }
 
   int64_t size() const { return std::min(m_written, m_steps) * m_B; }
   int64_t capacity_rows() const { return m_steps * m_B; }
-  // map id 4, x 8, g 8, a 8, r 4, x' 8, terminated 4 bytes a row
-  int64_t bytes() const { return capacity_rows() * 44; }
+  // map id 4, x 8, g 8, a 8, r 4, x' 8, terminated 4, step in episode 4 bytes a row
+  int64_t bytes() const { return capacity_rows() * 48; }
+  ReplayRing ring() const { return {m_B, m_steps, m_written}; }
 
-  // One vector step's transitions; `ids` is map_id's host copy (for pins).
+  // One vector step's transitions; `ids` is map_id's host copy (for pins),
+  // `steps` each environment's step within its episode.
   void add(BatchEnv& env, const torch::Tensor& ids_t, const torch::Tensor& x_t, const torch::Tensor& g_t,
            const torch::Tensor& a_t, const torch::Tensor& r_t, const torch::Tensor& x2_t,
-           const torch::Tensor& term_t, const std::vector<int32_t>& ids) {
+           const torch::Tensor& term_t, const std::vector<int32_t>& ids, const std::vector<int32_t>& steps) {
     const int64_t slot = m_written % m_steps;
     if (m_written >= m_steps) {
       const std::vector<int32_t>& old = m_ids[size_t(slot)];
@@ -86,6 +91,7 @@ class Replay {
     r.narrow(0, row, m_B).copy_(r_t);
     x2.narrow(0, row, m_B).copy_(x2_t);
     term.narrow(0, row, m_B).copy_(term_t);
+    std::copy(steps.begin(), steps.end(), step_in_episode.begin() + row);
     ++m_written;
   }
 
@@ -97,6 +103,7 @@ class Replay {
     ar.write("r", r);
     ar.write("x2", x2);
     ar.write("term", term);
+    ar.write("step_in_episode", torch::tensor(step_in_episode, torch::kInt32));
     ar.write("written", torch::tensor(m_written, torch::kInt64));
   }
 
@@ -109,6 +116,12 @@ class Replay {
       TORCH_CHECK(v.sizes() == t->sizes(), "replay ", name, ": saved shape ", v.sizes(), ", expected ", t->sizes());
       t->copy_(v);
     }
+    torch::Tensor steps;
+    ar.read("step_in_episode", steps);
+    TORCH_CHECK(steps.numel() == int64_t(step_in_episode.size()), "replay step_in_episode: saved ", steps.numel(),
+                " rows, expected ", step_in_episode.size());
+    steps = steps.to(torch::kInt32).contiguous();
+    std::copy(steps.data_ptr<int32_t>(), steps.data_ptr<int32_t>() + steps.numel(), step_in_episode.begin());
     torch::Tensor w;
     ar.read("written", w);
     m_written = w.item<int64_t>();
@@ -122,6 +135,7 @@ class Replay {
   }
 
   torch::Tensor map_id, x, g, a, r, x2, term;
+  std::vector<int32_t> step_in_episode;  // host, one a row
 
  private:
   int64_t m_B, m_steps, m_written = 0;
@@ -197,6 +211,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("discount_start", c.discount_start);
   f("discount_end", c.discount_end);
   f("discount_steps", c.discount_steps);
+  f("hindsight_fraction", c.hindsight_fraction);
   f("out", c.out);
   f("log_every", c.log_every);
   f("checkpoint_every", c.checkpoint_every);
@@ -292,6 +307,7 @@ class Run {
     env.num_envs = int32_t(m_local_envs);
     env.rank = m_rank;
     m_env = make_batch_env(env);
+    m_epsilon = env.task.epsilon;
     SacConfig sac = sac_config_of(config);
     sac.seed = rank_seed(config.seed, m_rank, 0x94d049bb133111ebull);
     m_agent = std::make_unique<SacAgent>(config.encoder, m_model, sac, m_device);
@@ -466,6 +482,8 @@ class Run {
     const torch::Tensor ids = m_tensors["state/map_id"].clone();
     const torch::Tensor x = m_tensors["state/position"].clone();
     const torch::Tensor g = m_tensors["state/goal"].clone();
+    const torch::Tensor steps_t = m_episode_length.to(torch::kCPU).to(torch::kInt32).contiguous();
+    const std::vector<int32_t> steps(steps_t.data_ptr<int32_t>(), steps_t.data_ptr<int32_t>() + B);
     step_with(*m_env, actions);
     const torch::Tensor outcome = m_tensors["outcome"].to(torch::kInt64);
     const torch::Tensor done = outcome != 0;
@@ -474,7 +492,7 @@ class Run {
     const torch::Tensor host_ids_t = ids.to(torch::kCPU);
     std::vector<int32_t> host_ids(host_ids_t.data_ptr<int32_t>(), host_ids_t.data_ptr<int32_t>() + B);
     m_map_ids_used.insert(host_ids.begin(), host_ids.end());
-    m_replay->add(*m_env, ids, x, g, actions, m_tensors["reward"], x2, term, host_ids);
+    m_replay->add(*m_env, ids, x, g, actions, m_tensors["reward"], x2, term, host_ids, steps);
     // episode statistics (outcome: 1 success, 2 collision, 3 timeout)
     m_episode_length += 1;
     const torch::Tensor counts = torch::stack({done.sum(), (outcome == 1).sum(), (outcome == 2).sum(),
@@ -546,19 +564,22 @@ class Run {
         sample_indices(m_config.seed, m_rank, m_updates, m_local_batch, m_replay->size()).to(m_device);
     const torch::Tensor ids = m_replay->map_id.index_select(0, idx).contiguous();
     const torch::Tensor x = m_replay->x.index_select(0, idx).contiguous();
-    const torch::Tensor g = m_replay->g.index_select(0, idx).contiguous();
-    const torch::Tensor term = m_replay->term.index_select(0, idx);
+    torch::Tensor g = m_replay->g.index_select(0, idx).contiguous();
+    torch::Tensor term = m_replay->term.index_select(0, idx);
+    torch::Tensor x2 = m_replay->x2.index_select(0, idx);
+    torch::Tensor reward = m_replay->r.index_select(0, idx);
+    torch::Tensor action = m_replay->a.index_select(0, idx);
+    if (m_config.hindsight_fraction > 0) relabel_goals(idx, x, x2, &g, &action, &reward, &term);
     // a terminated transition's x' is not bootstrapped from; one exactly at
     // its goal has no ego frame, so it is observed from x instead
-    torch::Tensor x2 = m_replay->x2.index_select(0, idx);
     x2 = torch::where((x2 == g).all(1, true), x, x2).contiguous();
     observe_states_with(*m_env, ids, x, g, &m_obs_out);
     observe_states_with(*m_env, ids, x2, g, &m_next_obs_out);
     Batch batch;
     batch.obs = control(obs_from(m_obs_out));
     batch.next_obs = control(obs_from(m_next_obs_out));
-    batch.action = m_replay->a.index_select(0, idx);
-    batch.reward = m_replay->r.index_select(0, idx);
+    batch.action = action;
+    batch.reward = reward;
     batch.terminated = term;
     batch.discount = torch::full({}, discount(), torch::TensorOptions().dtype(torch::kFloat32).device(m_device));
     const UpdateNoise noise = m_agent->draw_noise(m_local_batch);
@@ -572,6 +593,42 @@ class Run {
                                       torch::full({}, m_updates, m_first_bad_update.options()), m_first_bad_update);
     ++m_updates;
     ++m_interval.updates;
+  }
+
+  // Hindsight goals (learn/hindsight.h): a chosen row's goal becomes the x'
+  // of itself or of a later transition of its episode; its reward and
+  // termination are those of the task's success test (|x' - g| < epsilon)
+  // for that goal, and its action is turned into the new goal's ego frame
+  // (the same world move). A row keeps its own goal where the new one lies
+  // within epsilon of x (no task starts there) or where the turned action
+  // leaves [-1, 1]^2 (no action of the policy makes that move).
+  void relabel_goals(const torch::Tensor& idx, const torch::Tensor& x, const torch::Tensor& x2, torch::Tensor* g,
+                     torch::Tensor* action, torch::Tensor* reward, torch::Tensor* term) {
+    const torch::Tensor host_idx = idx.to(torch::kCPU).contiguous();
+    const std::vector<int64_t> rows(host_idx.data_ptr<int64_t>(), host_idx.data_ptr<int64_t>() + host_idx.numel());
+    const std::vector<int64_t> later = hindsight_rows(rows, m_replay->step_in_episode, m_replay->ring(),
+                                                      m_config.hindsight_fraction, m_config.seed, m_rank, m_updates);
+    torch::Tensor source = torch::tensor(later, torch::kInt64);
+    const torch::Tensor drawn = source >= 0;
+    source = torch::where(drawn, source, host_idx).to(m_device);
+    const float eps = m_epsilon;
+    const torch::Tensor goal = m_replay->x2.index_select(0, source);  // [N, 2]
+    auto squared_distance = [](const torch::Tensor& a, const torch::Tensor& b) { return (a - b).pow(2).sum(1); };
+    // the ego x-axes of the old and the new goal; the world move a_w = R a
+    auto axis = [](const torch::Tensor& d) { return d / d.norm(2, 1, true).clamp_min(1e-30); };
+    const torch::Tensor u = axis(*g - x), v = axis(goal - x);  // [N, 2]
+    const torch::Tensor a0 = action->select(1, 0), a1 = action->select(1, 1);
+    const torch::Tensor wx = a0 * u.select(1, 0) - a1 * u.select(1, 1);
+    const torch::Tensor wy = a0 * u.select(1, 1) + a1 * u.select(1, 0);
+    const torch::Tensor turned = torch::stack({wx * v.select(1, 0) + wy * v.select(1, 1),
+                                               wy * v.select(1, 0) - wx * v.select(1, 1)}, 1);  // R'^T a_w
+    const torch::Tensor chosen = drawn.to(m_device) & (squared_distance(goal, x) >= eps * eps) &
+                                 (turned.abs() <= 1).all(1);
+    const torch::Tensor reached = (squared_distance(x2, goal) < eps * eps).to(torch::kFloat32);
+    *g = torch::where(chosen.unsqueeze(1), goal, *g).contiguous();
+    *action = torch::where(chosen.unsqueeze(1), turned, *action).contiguous();
+    *reward = torch::where(chosen, reached, *reward);
+    *term = torch::where(chosen, reached, *term);
   }
 
   static ObsBatch obs_from(const std::map<std::string, torch::Tensor>& out) {
@@ -794,6 +851,7 @@ class Run {
   at::Generator m_action_generator;
   std::map<std::string, torch::Tensor> m_tensors, m_obs_out, m_next_obs_out;
   torch::Tensor m_episode_length, m_first_bad_update;
+  float m_epsilon = 0;  // the task's goal radius (hindsight rewards)
   Interval m_interval;
   std::set<int32_t> m_map_ids_used;
   int64_t m_env_steps = 0, m_updates = 0;
@@ -868,6 +926,9 @@ void validate(const TrainConfig& c) {
     reject("discounts must lie in (0, 1)");
   }
   if (c.discount_steps < 1) reject("discount_steps must be >= 1");
+  if (!(c.hindsight_fraction >= 0 && c.hindsight_fraction <= 1)) {
+    reject("hindsight_fraction = " + std::to_string(c.hindsight_fraction) + " must lie in [0, 1]");
+  }
   if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
   if (c.out.empty()) reject("out (the run folder) is empty");

@@ -45,6 +45,8 @@ struct TrainConfig {
   double initial_alpha = 1e-4, target_entropy = 0.03, tau = 0.005;
   double discount_start = 0.975, discount_end = 0.99;  // linear over discount_steps, applied at update time
   int64_t discount_steps = 2000000;  // the schedule's length in environment steps (not the run's: pieces agree)
+  double hindsight_fraction = 0;  // share of sampled transitions relabelled with a goal the episode reached
+                                  // later (HER's "future"; learn/hindsight.h); 0 = none, as the paper
 
   // run folder
   std::string out;                // the run folder

@@ -72,8 +72,11 @@ std::vector<std::pair<std::string, torch::Tensor>> agent_tensors(const std::vect
 TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][trainer]") {
   test::deterministic_setup(0);
   const std::string a = fresh_dir("whole"), b = fresh_dir("pieces");
-  train(tiny(a));
+  TrainConfig whole = tiny(a);
+  whole.hindsight_fraction = 0.5;  // its draws resume too
+  train(whole);
   TrainConfig first = tiny(b);
+  first.hindsight_fraction = 0.5;
   first.steps = 240;  // stops between checkpoints: resume continues from step 160
   train(first);
   const TrainResult r = resume(b, 480);

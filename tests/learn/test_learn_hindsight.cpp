@@ -1,0 +1,109 @@
+// Hindsight goals (learn/hindsight.h): a relabelled row's goal comes from
+// the same environment's episode, never from after the episode's end or
+// from rows not written yet, and the draws are a function of (seed, rank,
+// update) alone.
+#include <catch2/catch.hpp>
+
+#include <map>
+#include <set>
+
+#include "learn/hindsight.h"
+
+using namespace hexnav::learn;
+
+namespace {
+
+// A ring of B = 3 environments and 10 step slots; environment e's episodes
+// have length 3 + e (steps in episode 0, 1, .., 2 + e, then 0 again).
+struct Ring {
+  ReplayRing ring{3, 10, 0};
+  std::vector<int32_t> steps = std::vector<int32_t>(30, 0);
+  int32_t next[3] = {0, 0, 0};
+
+  void add_steps(int64_t n) {
+    for (int64_t k = 0; k < n; ++k, ++ring.written) {
+      const int64_t slot = ring.written % ring.steps;
+      for (int64_t e = 0; e < ring.B; ++e) {
+        steps[size_t(slot * ring.B + e)] = next[e];
+        next[e] = (next[e] + 1) % int32_t(3 + e);
+      }
+    }
+  }
+  // the logical (unwrapped) vector step of a row's slot
+  int64_t logical(int64_t row) const {
+    const int64_t slot = row / ring.B, newest = (ring.written - 1) % ring.steps;
+    return ring.written - 1 - (newest - slot + ring.steps) % ring.steps;
+  }
+};
+
+std::vector<int64_t> all_rows(const Ring& r) {
+  std::vector<int64_t> rows;
+  for (int64_t i = 0; i < std::min(r.ring.written, r.ring.steps) * r.ring.B; ++i) rows.push_back(i);
+  return rows;
+}
+
+void check_same_episode(const Ring& r, const std::vector<int64_t>& rows, const std::vector<int64_t>& later) {
+  for (size_t i = 0; i < rows.size(); ++i) {
+    if (later[i] < 0) continue;
+    const int64_t a = rows[i], b = later[i];
+    INFO("row " << a << " -> " << b);
+    CHECK(a % r.ring.B == b % r.ring.B);  // the same environment
+    const int64_t k = r.logical(b) - r.logical(a);
+    CHECK(k >= 0);
+    CHECK(r.logical(b) <= r.ring.written - 1);  // written already
+    CHECK(r.steps[size_t(b)] == r.steps[size_t(a)] + k);  // the same episode
+  }
+}
+
+}  // namespace
+
+TEST_CASE("hindsight goals come from later in the same episode", "[learn][hindsight]") {
+  Ring r;
+  r.add_steps(7);  // not wrapped
+  std::vector<int64_t> rows = all_rows(r);
+  std::vector<int64_t> later = hindsight_rows(rows, r.steps, r.ring, 1.0, 5, 0, 0);
+  check_same_episode(r, rows, later);
+  for (int64_t l : later) CHECK(l >= 0);  // fraction 1: every row, itself at least
+  r.add_steps(16);  // wrapped: slots hold steps 13..22
+  rows = all_rows(r);
+  for (int64_t update = 0; update < 50; ++update) check_same_episode(r, rows, hindsight_rows(rows, r.steps, r.ring, 1.0, 5, 0, update));
+}
+
+TEST_CASE("hindsight offsets cover the rest of the episode, and the fraction is kept", "[learn][hindsight]") {
+  Ring r;
+  r.add_steps(10);
+  // environment 2's episodes have 5 steps; the row at step 0 of its episode
+  // starting at vector step 5 (slot 5) has 4 later rows written
+  const int64_t row = 5 * 3 + 2;
+  REQUIRE(r.steps[size_t(row)] == 0);
+  std::map<int64_t, int> offsets;
+  for (int64_t update = 0; update < 400; ++update) {
+    const int64_t b = hindsight_rows({row}, r.steps, r.ring, 1.0, 9, 0, update)[0];
+    ++offsets[r.logical(b) - r.logical(row)];
+  }
+  CHECK(offsets.size() == 5);  // k = 0 .. 4
+  for (const auto& [k, n] : offsets) CHECK(n > 40);
+  // the newest row of an unfinished episode: itself only
+  const int64_t newest = 9 * 3 + 0;
+  CHECK(hindsight_rows({newest}, r.steps, r.ring, 1.0, 9, 0, 3)[0] == newest);
+  // fraction 0: none; 0.25: about a quarter
+  const std::vector<int64_t> rows = all_rows(r);
+  for (int64_t l : hindsight_rows(rows, r.steps, r.ring, 0.0, 1, 0, 0)) CHECK(l == -1);
+  int chosen = 0, total = 0;
+  for (int64_t update = 0; update < 100; ++update)
+    for (int64_t l : hindsight_rows(rows, r.steps, r.ring, 0.25, 1, 0, update)) chosen += l >= 0, ++total;
+  CHECK(double(chosen) / total == Approx(0.25).margin(0.03));
+}
+
+TEST_CASE("hindsight draws depend on seed, rank and update only", "[learn][hindsight]") {
+  Ring r;
+  r.add_steps(10);
+  const std::vector<int64_t> rows = all_rows(r);
+  const auto a = hindsight_rows(rows, r.steps, r.ring, 0.5, 3, 1, 7);
+  CHECK(a == hindsight_rows(rows, r.steps, r.ring, 0.5, 3, 1, 7));
+  CHECK(a != hindsight_rows(rows, r.steps, r.ring, 0.5, 3, 1, 8));
+  CHECK(a != hindsight_rows(rows, r.steps, r.ring, 0.5, 3, 2, 7));
+  CHECK(a != hindsight_rows(rows, r.steps, r.ring, 0.5, 4, 1, 7));
+  CHECK_THROWS_WITH(hindsight_rows({30}, r.steps, r.ring, 0.5, 3, 1, 7), Catch::Contains("not a written row"));
+  CHECK_THROWS_WITH(hindsight_rows({0}, std::vector<int32_t>(5), r.ring, 0.5, 3, 1, 7), Catch::Contains("ring of 30 rows"));
+}
