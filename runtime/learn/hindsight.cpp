@@ -50,4 +50,25 @@ std::vector<int64_t> hindsight_rows(const std::vector<int64_t>& rows, const std:
   return out;
 }
 
+Transitions relabel_goals_to(const Transitions& t, const torch::Tensor& new_goal, const torch::Tensor& chosen,
+                             float epsilon) {
+  auto squared_distance = [](const torch::Tensor& a, const torch::Tensor& b) { return (a - b).pow(2).sum(1); };
+  // the ego x-axes of the old and the new goal; the world move is R a
+  auto axis = [](const torch::Tensor& d) { return d / d.norm(2, 1, true).clamp_min(1e-30); };
+  const torch::Tensor u = axis(t.goal - t.x), v = axis(new_goal - t.x);  // [N, 2]
+  const torch::Tensor a0 = t.action.select(1, 0), a1 = t.action.select(1, 1);
+  const torch::Tensor wx = a0 * u.select(1, 0) - a1 * u.select(1, 1);
+  const torch::Tensor wy = a0 * u.select(1, 1) + a1 * u.select(1, 0);
+  const torch::Tensor turned =
+      torch::stack({wx * v.select(1, 0) + wy * v.select(1, 1), wy * v.select(1, 0) - wx * v.select(1, 1)}, 1);
+  const torch::Tensor use = chosen & (squared_distance(new_goal, t.x) >= epsilon * epsilon) & (turned.abs() <= 1).all(1);
+  const torch::Tensor reached = (squared_distance(t.x2, new_goal) < epsilon * epsilon).to(t.reward.scalar_type());
+  Transitions out = t;
+  out.goal = torch::where(use.unsqueeze(1), new_goal, t.goal).contiguous();
+  out.action = torch::where(use.unsqueeze(1), turned, t.action).contiguous();
+  out.reward = torch::where(use, reached, t.reward);
+  out.terminated = torch::where(use, reached.to(t.terminated.scalar_type()), t.terminated);
+  return out;
+}
+
 }  // namespace hexnav::learn

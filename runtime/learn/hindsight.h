@@ -12,7 +12,8 @@
 // one episode are the run of the same environment's rows whose steps count
 // up by one; a terminated or truncated transition ends its episode, so a
 // relabelled row never bootstraps across an episode's end.
-// No LibTorch here: the trainer gathers the chosen rows' x' on its device.
+#include <torch/torch.h>
+
 #include <cstdint>
 #include <vector>
 
@@ -33,5 +34,21 @@ struct ReplayRing {
 std::vector<int64_t> hindsight_rows(const std::vector<int64_t>& rows, const std::vector<int32_t>& step_in_episode,
                                     const ReplayRing& ring, double fraction, uint64_t seed, int32_t rank,
                                     int64_t update);
+
+// Sampled transitions, one row each: x, goal, ego-frame action, reward,
+// terminated (float 0/1) and x'.
+struct Transitions {
+  torch::Tensor x, goal, action, reward, terminated, x2;  // [N, 2], [N, 2], [N, 2], [N], [N], [N, 2]
+};
+
+// The rows where `chosen` (bool [N]) with `new_goal` [N, 2] as their goal:
+// reward and termination become the task's success test for it
+// (|x' - goal| < epsilon, terminated on success only), and the action is
+// turned into its ego frame (the same world move, a' = R'^T R a). A row
+// keeps what it had where the new goal lies within epsilon of x (no task
+// starts there; a collision's own x' is x) or where the turned action
+// leaves [-1, 1]^2 (no action of the policy makes that move).
+Transitions relabel_goals_to(const Transitions& t, const torch::Tensor& new_goal, const torch::Tensor& chosen,
+                             float epsilon);
 
 }  // namespace hexnav::learn

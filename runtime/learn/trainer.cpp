@@ -595,13 +595,7 @@ class Run {
     ++m_interval.updates;
   }
 
-  // Hindsight goals (learn/hindsight.h): a chosen row's goal becomes the x'
-  // of itself or of a later transition of its episode; its reward and
-  // termination are those of the task's success test (|x' - g| < epsilon)
-  // for that goal, and its action is turned into the new goal's ego frame
-  // (the same world move). A row keeps its own goal where the new one lies
-  // within epsilon of x (no task starts there) or where the turned action
-  // leaves [-1, 1]^2 (no action of the policy makes that move).
+  // Hindsight goals (learn/hindsight.h) for the sampled rows `idx`.
   void relabel_goals(const torch::Tensor& idx, const torch::Tensor& x, const torch::Tensor& x2, torch::Tensor* g,
                      torch::Tensor* action, torch::Tensor* reward, torch::Tensor* term) {
     const torch::Tensor host_idx = idx.to(torch::kCPU).contiguous();
@@ -611,24 +605,12 @@ class Run {
     torch::Tensor source = torch::tensor(later, torch::kInt64);
     const torch::Tensor drawn = source >= 0;
     source = torch::where(drawn, source, host_idx).to(m_device);
-    const float eps = m_epsilon;
-    const torch::Tensor goal = m_replay->x2.index_select(0, source);  // [N, 2]
-    auto squared_distance = [](const torch::Tensor& a, const torch::Tensor& b) { return (a - b).pow(2).sum(1); };
-    // the ego x-axes of the old and the new goal; the world move a_w = R a
-    auto axis = [](const torch::Tensor& d) { return d / d.norm(2, 1, true).clamp_min(1e-30); };
-    const torch::Tensor u = axis(*g - x), v = axis(goal - x);  // [N, 2]
-    const torch::Tensor a0 = action->select(1, 0), a1 = action->select(1, 1);
-    const torch::Tensor wx = a0 * u.select(1, 0) - a1 * u.select(1, 1);
-    const torch::Tensor wy = a0 * u.select(1, 1) + a1 * u.select(1, 0);
-    const torch::Tensor turned = torch::stack({wx * v.select(1, 0) + wy * v.select(1, 1),
-                                               wy * v.select(1, 0) - wx * v.select(1, 1)}, 1);  // R'^T a_w
-    const torch::Tensor chosen = drawn.to(m_device) & (squared_distance(goal, x) >= eps * eps) &
-                                 (turned.abs() <= 1).all(1);
-    const torch::Tensor reached = (squared_distance(x2, goal) < eps * eps).to(torch::kFloat32);
-    *g = torch::where(chosen.unsqueeze(1), goal, *g).contiguous();
-    *action = torch::where(chosen.unsqueeze(1), turned, *action).contiguous();
-    *reward = torch::where(chosen, reached, *reward);
-    *term = torch::where(chosen, reached, *term);
+    Transitions t{x, *g, *action, *reward, *term, x2};
+    t = relabel_goals_to(t, m_replay->x2.index_select(0, source), drawn.to(m_device), m_epsilon);
+    *g = t.goal;
+    *action = t.action;
+    *reward = t.reward;
+    *term = t.terminated;
   }
 
   static ObsBatch obs_from(const std::map<std::string, torch::Tensor>& out) {
