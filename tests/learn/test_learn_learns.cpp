@@ -59,8 +59,12 @@ int64_t train_steps() {
 // score counts the tasks whose start and goal lie on opposite sides of the
 // wall. Table 4's temperature (alpha from 1e-4, learning rate 2e-4, target
 // entropy 0.03) collapses the policy's entropy long before such rewards are
-// found on a CPU budget; the test uses SAC's common -dim(A) target, alpha
-// from 0.01 with a faster temperature, and learning rates of 1e-3.
+// found on a CPU budget; the test starts alpha at 0.01 with a faster
+// temperature and uses learning rates of 1e-3. Its target entropy is
+// positive (0.5): the soft reward of a step is alpha times the policy's
+// entropy, so SAC's common -dim(A) = -2 makes every step cost something and
+// ending the episode early in a collision the better choice (at 100k steps
+// that run collided on 87 % of the tasks).
 TrainConfig wall_gap_run(const std::string& out, bool control) {
   TrainConfig c = small_train_config(TrainConfig{});
   c.device = "cpu";
@@ -81,7 +85,7 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.actor_lr = c.critic_lr = 1e-3;
   c.initial_alpha = 0.01;
   c.alpha_lr = 3e-3;
-  c.target_entropy = -2.0;
+  c.target_entropy = 0.5;
   c.log_every = 4096;
   c.checkpoint_every = c.steps;
   c.num_threads = 1;
