@@ -30,6 +30,8 @@ namespace hexnav::cli {
 namespace fs = std::filesystem;
 namespace {
 
+#if defined(HEXNAV_WITH_TRAIN)
+// sweep's --M and --K-cell lists
 std::vector<int32_t> parse_sizes(const std::string& text, const char* flag) {
   std::vector<int32_t> out;
   for (const std::string& item : split_commas(text)) {
@@ -48,6 +50,7 @@ std::vector<int32_t> parse_sizes(const std::string& text, const char* flag) {
   if (out.empty()) throw Error(std::string(flag) + ": the list is empty");
   return out;
 }
+#endif
 
 // Options shared by eval and sweep.
 struct EvalOptions {

@@ -168,6 +168,7 @@ TEST_CASE("the unbounded regime's pool refresh gives the same episodes on both b
   auto config = [&](Backend b) {
     EnvConfig c = parity_config(B, ObsKind::hex, b);
     c.regime = Regime::unbounded;
+    c.seed = 1213;  // the unbounded regime takes seeds below 2^23 (its map seed stream)
     c.generators = {"forest", "ruins"};
     c.pool_size = 16;
     c.refresh_steps = 16;
