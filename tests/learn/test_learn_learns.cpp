@@ -7,11 +7,12 @@
 // three policies are then evaluated on the same held-out tasks.
 //
 // Hidden ([.]): it does not pass yet, and does not fit CI's 10 minutes
-// (3000 updates take about 12 minutes with the two trainings side by side).
-// At 14,000 and 42,016 environment steps (perf/RESULTS.md, 2026-12-22) the
-// three rates were 0.116 / 0.111 / 0.094 and 0.132 / 0.101 / 0.094: the
-// geometry run learns to avoid the wall, not yet to find the gap. Run it by
-// hand (HEXNAV_LEARNS_STEPS=N for a longer budget):
+// (3000 updates take 8-12 minutes with the two trainings side by side).
+// With the target entropy of 0.5 the geometry run reached 0.144 at 14,000
+// environment steps and 0.167 at 56,000 (straight to the goal: 0.094;
+// perf/RESULTS.md, 2026-12-22): it learns to avoid the wall more often,
+// but seldom to find the gap. Run it by hand (HEXNAV_LEARNS_STEPS=N for a
+// longer budget):
 //   hexnav_learn_tests "[learns]" -s
 #include "learn_test_util.h"
 
