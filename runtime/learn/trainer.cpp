@@ -482,15 +482,15 @@ class Run {
     const torch::Tensor ids = m_tensors["state/map_id"].clone();
     const torch::Tensor x = m_tensors["state/position"].clone();
     const torch::Tensor g = m_tensors["state/goal"].clone();
-    const torch::Tensor steps_t = m_episode_length.to(torch::kCPU).to(torch::kInt32).contiguous();
-    const std::vector<int32_t> steps(steps_t.data_ptr<int32_t>(), steps_t.data_ptr<int32_t>() + B);
+    // the rows' map ids (for pins) and steps in episode (for hindsight goals), in one copy to the host
+    const torch::Tensor host_t = torch::stack({ids, m_episode_length.to(torch::kInt32)}).to(torch::kCPU).contiguous();
+    const int32_t* host = host_t.data_ptr<int32_t>();
+    const std::vector<int32_t> host_ids(host, host + B), steps(host + B, host + 2 * B);
     step_with(*m_env, actions);
     const torch::Tensor outcome = m_tensors["outcome"].to(torch::kInt64);
     const torch::Tensor done = outcome != 0;
     const torch::Tensor x2 = torch::where(done.unsqueeze(1), m_tensors["final/position"], m_tensors["state/position"]);
     const torch::Tensor term = m_tensors["terminated"].to(torch::kFloat32);
-    const torch::Tensor host_ids_t = ids.to(torch::kCPU);
-    std::vector<int32_t> host_ids(host_ids_t.data_ptr<int32_t>(), host_ids_t.data_ptr<int32_t>() + B);
     m_map_ids_used.insert(host_ids.begin(), host_ids.end());
     m_replay->add(*m_env, ids, x, g, actions, m_tensors["reward"], x2, term, host_ids, steps);
     // episode statistics (outcome: 1 success, 2 collision, 3 timeout)
