@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <torch/nn/init.h>
 
@@ -23,6 +24,34 @@ double lowest_finite(c10::ScalarType type) {
   }
 }
 
+// softmax(q k^T * scale) v over the valid keys, for every query row at once.
+torch::Tensor attend(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                     const torch::Tensor& valid, double scale) {
+  torch::Tensor scores = torch::matmul(q, k.transpose(-2, -1)) * scale;        // [B, H, L, S]
+  scores = scores.masked_fill(valid.logical_not(), lowest_finite(scores.scalar_type()));
+  // A row with no valid key is uniform here; the product with the mask
+  // zeroes it (and its gradient) without a NaN. Rows with a valid key are
+  // unchanged: their masked weights are already exactly 0.
+  torch::Tensor weights = torch::softmax(scores, -1) * valid.to(scores.scalar_type());  // [B, H, L, S]
+  return torch::matmul(weights, v);                                            // [B, H, L, d_head]
+}
+
+// Query rows per CPU chunk. LibTorch's CPU bmm multiplies a batch of
+// matrices in one fused loop only while each product has fewer than 400
+// multiply-adds; past that it makes one BLAS call per matrix through
+// select(), and the per-cell attention's thousands of (cell, head) products
+// of 16 x 16 x 4 then cost most of an update. With r query rows, every
+// product of the forward and backward pass (q k^T, w v and their gradients)
+// has r * S * d_head multiply-adds. Each row's softmax is its own, so the
+// chunks give the same result. 0 = one piece (the products are large enough
+// for BLAS, or the device is not the CPU).
+int64_t cpu_query_rows_per_chunk(const torch::Tensor& q, int64_t S) {
+  constexpr int64_t kFusedBmmLimit = 400;  // ATen's bmm: fused below this many multiply-adds
+  const int64_t per_row = S * q.size(3);
+  if (!q.device().is_cpu() || per_row == 0 || per_row >= kFusedBmmLimit) return 0;
+  return (kFusedBmmLimit - 1) / per_row;
+}
+
 }  // namespace
 
 torch::Tensor masked_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
@@ -34,14 +63,12 @@ torch::Tensor masked_attention(const torch::Tensor& q, const torch::Tensor& k, c
   TORCH_CHECK(key_valid.scalar_type() == torch::kBool, "masked_attention: key_valid must be bool (true = attend), got ",
               key_valid.scalar_type());
   const double scale = 1.0 / std::sqrt(double(q.size(3)));
-  torch::Tensor valid = key_valid.unsqueeze(1).unsqueeze(2);                   // [B, 1, 1, S]
-  torch::Tensor scores = torch::matmul(q, k.transpose(-2, -1)) * scale;        // [B, H, L, S]
-  scores = scores.masked_fill(valid.logical_not(), lowest_finite(scores.scalar_type()));
-  // A row with no valid key is uniform here; the product with the mask
-  // zeroes it (and its gradient) without a NaN. Rows with a valid key are
-  // unchanged: their masked weights are already exactly 0.
-  torch::Tensor weights = torch::softmax(scores, -1) * valid.to(scores.scalar_type());  // [B, H, L, S]
-  return torch::matmul(weights, v);                                            // [B, H, L, d_head]
+  const torch::Tensor valid = key_valid.unsqueeze(1).unsqueeze(2);             // [B, 1, 1, S]
+  const int64_t L = q.size(2), rows = cpu_query_rows_per_chunk(q, k.size(2));
+  if (rows == 0 || rows >= L) return attend(q, k, v, valid, scale);
+  std::vector<torch::Tensor> parts;
+  for (int64_t l = 0; l < L; l += rows) parts.push_back(attend(q.narrow(2, l, std::min(rows, L - l)), k, v, valid, scale));
+  return torch::cat(parts, 2);                                                 // [B, H, L, d_head]
 }
 
 MultiHeadAttentionImpl::MultiHeadAttentionImpl(int64_t width, int64_t heads) : m_heads(heads) {
