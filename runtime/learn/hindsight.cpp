@@ -13,39 +13,44 @@ namespace {
 constexpr uint32_t kHindsightPurpose = uint32_t(RngPurpose::user) + 2;
 }  // namespace
 
-std::vector<int64_t> hindsight_rows(const std::vector<int64_t>& rows, const std::vector<int32_t>& step_in_episode,
-                                    const ReplayRing& ring, double fraction, uint64_t seed, int32_t rank,
-                                    int64_t update) {
+int64_t later_in_episode(int64_t row, const std::vector<int32_t>& step_in_episode, const ReplayRing& ring,
+                         int64_t at_most) {
   const int64_t capacity = ring.B * ring.steps;
   if (int64_t(step_in_episode.size()) != capacity) {
-    throw std::invalid_argument("hindsight_rows: " + std::to_string(step_in_episode.size()) +
+    throw std::invalid_argument("replay episodes: " + std::to_string(step_in_episode.size()) +
                                 " steps in episode for a ring of " + std::to_string(capacity) + " rows");
   }
   const int64_t filled = std::min(ring.written, ring.steps);  // step slots holding rows
+  if (row < 0 || row >= filled * ring.B) {
+    throw std::invalid_argument("replay episodes: row " + std::to_string(row) + " is not a written row of the replay (" +
+                                std::to_string(filled * ring.B) + " written)");
+  }
   const int64_t newest = (ring.written - 1) % ring.steps;
+  const int64_t slot = row / ring.B, env = row % ring.B;
+  const int64_t age = (newest - slot + ring.steps) % ring.steps;  // steps written after this row's
+  int64_t later = 0;
+  while (later < std::min(age, at_most)) {
+    const int64_t next = ((slot + later + 1) % ring.steps) * ring.B + env;
+    if (step_in_episode[size_t(next)] != step_in_episode[size_t(row)] + later + 1) break;
+    ++later;
+  }
+  return later;
+}
+
+std::vector<int64_t> hindsight_rows(const std::vector<int64_t>& rows, const std::vector<int32_t>& step_in_episode,
+                                    const ReplayRing& ring, double fraction, uint64_t seed, int32_t rank,
+                                    int64_t update) {
   const RngStream rng{seed, uint32_t(rank)};
   std::vector<int64_t> out(rows.size(), -1);
   for (size_t i = 0; i < rows.size(); ++i) {
     const int64_t row = rows[i];
-    if (row < 0 || row >= filled * ring.B) {
-      throw std::invalid_argument("hindsight_rows: row " + std::to_string(row) + " is not a written row of the replay (" +
-                                  std::to_string(filled * ring.B) + " written)");
-    }
+    const int64_t later = later_in_episode(row, step_in_episode, ring, ring.steps);  // checks the row too
     // two words per row: the coin and the offset
     const RngWords w = rng.draw(RngPurpose(kHindsightPurpose), uint32_t(update), uint32_t(i / 2));
     const uint32_t coin = w.w[2 * (i % 2)], offset_word = w.w[2 * (i % 2) + 1];
     if (!(double(uniform01(coin)) < fraction)) continue;
-    const int64_t slot = row / ring.B, env = row % ring.B;
-    const int64_t age = (newest - slot + ring.steps) % ring.steps;  // steps written after this row's
-    // the episode's later transitions: the same env's rows whose steps count on
-    int64_t later = 0;
-    while (later < age) {
-      const int64_t next = ((slot + later + 1) % ring.steps) * ring.B + env;
-      if (step_in_episode[size_t(next)] != step_in_episode[size_t(row)] + later + 1) break;
-      ++later;
-    }
     const int64_t k = int64_t(uniform_below(offset_word, uint32_t(later + 1)));
-    out[i] = ((slot + k) % ring.steps) * ring.B + env;
+    out[i] = ((row / ring.B + k) % ring.steps) * ring.B + row % ring.B;
   }
   return out;
 }

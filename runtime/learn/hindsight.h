@@ -25,6 +25,13 @@ struct ReplayRing {
   int64_t B = 1, steps = 1, written = 0;
 };
 
+// How many of `row`'s episode's transitions the ring holds after it, at
+// most `at_most`: the same environment's rows whose steps in episode count
+// on by one from the row's (written rows only). Throws std::invalid_argument
+// for a row that is not written or a step list of the wrong length.
+int64_t later_in_episode(int64_t row, const std::vector<int32_t>& step_in_episode, const ReplayRing& ring,
+                         int64_t at_most);
+
 // For each sampled row: with probability `fraction` the row k >= 0 steps
 // later in the same episode (k uniform over the row itself and its
 // episode's transitions written after it), whose x' becomes the row's goal;

@@ -203,7 +203,9 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
               ", expected [", N, "]");
   TORCH_CHECK(batch.terminated.sizes() == c10::IntArrayRef({N}), "Batch.terminated has shape ",
               batch.terminated.sizes(), ", expected [", N, "]");
-  TORCH_CHECK(batch.discount.defined() && batch.discount.dim() == 0, "Batch.discount must be a 0-d tensor");
+  TORCH_CHECK(batch.discount.defined() && (batch.discount.dim() == 0 || batch.discount.sizes() == c10::IntArrayRef({N})),
+              "Batch.discount has shape ", batch.discount.defined() ? batch.discount.sizes() : c10::IntArrayRef{},
+              ", expected [] (one gamma) or [", N, "] (one a row)");
   for (const torch::Tensor* t : {&noise.next, &noise.actor, &noise.temperature}) {
     TORCH_CHECK(t->defined() && t->sizes() == c10::IntArrayRef({N, m_model.action_dim}), "UpdateNoise: a draw has shape ",
                 t->defined() ? t->sizes() : c10::IntArrayRef{}, ", expected [", N, ", ", m_model.action_dim, "]");

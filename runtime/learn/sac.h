@@ -46,7 +46,7 @@ PolicySample squashed_gaussian_sample(const torch::Tensor& mean, const torch::Te
 
 // The soft Bellman target r + discount (1 - terminated) (min(Q1', Q2') - alpha log pi').
 //   reward, terminated [N] (terminated 1 = no bootstrap), next_q1, next_q2,
-//   next_log_pi [N], alpha and discount 0-d tensors -> [N]. Call under no_grad.
+//   next_log_pi [N], alpha 0-d, discount 0-d or [N] tensors -> [N]. Call under no_grad.
 torch::Tensor soft_q_target(const torch::Tensor& reward, const torch::Tensor& terminated, const torch::Tensor& discount,
                             const torch::Tensor& next_q1, const torch::Tensor& next_q2, const torch::Tensor& alpha,
                             const torch::Tensor& next_log_pi);
@@ -148,8 +148,9 @@ struct Batch {
   torch::Tensor reward;     // [N] float32
   ObsBatch next_obs;        // observations of x' (a truncated transition: the final state's)
   torch::Tensor terminated; // [N] float32 or uint8; 1 = no bootstrap (success or collision)
-  torch::Tensor discount;   // 0-d float32 on the batch's device: gamma of this update (the schedule is the
-                            // caller's; a tensor, so that a captured update reads each replay's value)
+  torch::Tensor discount;   // float32 on the batch's device, 0-d (gamma of this update) or [N] (each row's
+                            // bootstrap factor: gamma^m for an m-step return, learn/n_step.h); the schedule
+                            // is the caller's; a tensor, so that a captured update reads each replay's value
 };
 
 // What one update measured, as 0-d tensors on the agent's device (no host

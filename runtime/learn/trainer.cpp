@@ -25,6 +25,7 @@
 #include "learn/distributed.h"
 #include "learn/graphed_update.h"
 #include "learn/hindsight.h"
+#include "learn/n_step.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
 #include "maps/generators.h"
@@ -212,6 +213,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("discount_end", c.discount_end);
   f("discount_steps", c.discount_steps);
   f("hindsight_fraction", c.hindsight_fraction);
+  f("n_step", c.n_step);
   f("out", c.out);
   f("log_every", c.log_every);
   f("checkpoint_every", c.checkpoint_every);
@@ -560,8 +562,8 @@ class Run {
   }
 
   void update_batch() {
-    const torch::Tensor idx =
-        sample_indices(m_config.seed, m_rank, m_updates, m_local_batch, m_replay->size()).to(m_device);
+    const torch::Tensor host_idx = sample_indices(m_config.seed, m_rank, m_updates, m_local_batch, m_replay->size());
+    const torch::Tensor idx = host_idx.to(m_device);
     const torch::Tensor ids = m_replay->map_id.index_select(0, idx).contiguous();
     const torch::Tensor x = m_replay->x.index_select(0, idx).contiguous();
     torch::Tensor g = m_replay->g.index_select(0, idx).contiguous();
@@ -569,7 +571,16 @@ class Run {
     torch::Tensor x2 = m_replay->x2.index_select(0, idx);
     torch::Tensor reward = m_replay->r.index_select(0, idx);
     torch::Tensor action = m_replay->a.index_select(0, idx);
-    if (m_config.hindsight_fraction > 0) relabel_goals(idx, x, x2, &g, &action, &reward, &term);
+    const torch::Tensor gamma = torch::full({}, discount(), torch::TensorOptions().dtype(torch::kFloat32).device(m_device));
+    torch::Tensor bootstrap_discount = gamma;
+    if (m_config.hindsight_fraction > 0) relabel_goals(host_idx, x, x2, &g, &action, &reward, &term);
+    if (m_config.n_step > 1) {
+      const NStepTargets t = n_step_targets_of(host_idx, idx);
+      reward = t.reward;
+      term = t.terminated;
+      x2 = t.x2;
+      bootstrap_discount = t.discount;
+    }
     // a terminated transition's x' is not bootstrapped from; one exactly at
     // its goal has no ego frame, so it is observed from x instead
     x2 = torch::where((x2 == g).all(1, true), x, x2).contiguous();
@@ -581,11 +592,11 @@ class Run {
     batch.action = action;
     batch.reward = reward;
     batch.terminated = term;
-    batch.discount = torch::full({}, discount(), torch::TensorOptions().dtype(torch::kFloat32).device(m_device));
+    batch.discount = bootstrap_discount;
     const UpdateNoise noise = m_agent->draw_noise(m_local_batch);
     const UpdateStats s = m_graphed_update ? m_graphed_update->update(batch, noise) : m_agent->update(batch, noise);
     const torch::Tensor row = torch::stack({s.critic_loss, s.actor_loss, s.temperature_loss, s.alpha, s.entropy, s.q1,
-                                            batch.discount})
+                                            gamma})
                                   .to(torch::kFloat64);
     m_interval.loss_sums += row;
     const torch::Tensor finite = torch::isfinite(row.narrow(0, 0, 6)).all();
@@ -595,12 +606,16 @@ class Run {
     ++m_interval.updates;
   }
 
-  // Hindsight goals (learn/hindsight.h) for the sampled rows `idx`.
-  void relabel_goals(const torch::Tensor& idx, const torch::Tensor& x, const torch::Tensor& x2, torch::Tensor* g,
-                     torch::Tensor* action, torch::Tensor* reward, torch::Tensor* term) {
-    const torch::Tensor host_idx = idx.to(torch::kCPU).contiguous();
-    const std::vector<int64_t> rows(host_idx.data_ptr<int64_t>(), host_idx.data_ptr<int64_t>() + host_idx.numel());
-    const std::vector<int64_t> later = hindsight_rows(rows, m_replay->step_in_episode, m_replay->ring(),
+  static std::vector<int64_t> rows_of(const torch::Tensor& host_idx) {
+    const torch::Tensor i = host_idx.to(torch::kInt64).contiguous();
+    return std::vector<int64_t>(i.data_ptr<int64_t>(), i.data_ptr<int64_t>() + i.numel());
+  }
+
+  // Hindsight goals (learn/hindsight.h) for the sampled rows `host_idx` (on the host).
+  void relabel_goals(const torch::Tensor& host_idx, const torch::Tensor& x,
+                     const torch::Tensor& x2, torch::Tensor* g, torch::Tensor* action, torch::Tensor* reward,
+                     torch::Tensor* term) {
+    const std::vector<int64_t> later = hindsight_rows(rows_of(host_idx), m_replay->step_in_episode, m_replay->ring(),
                                                       m_config.hindsight_fraction, m_config.seed, m_rank, m_updates);
     torch::Tensor source = torch::tensor(later, torch::kInt64);
     const torch::Tensor drawn = source >= 0;
@@ -611,6 +626,14 @@ class Run {
     *action = t.action;
     *reward = t.reward;
     *term = t.terminated;
+  }
+
+  // n-step returns (learn/n_step.h) for the sampled rows.
+  NStepTargets n_step_targets_of(const torch::Tensor& host_idx, const torch::Tensor& idx) {
+    const std::vector<int64_t> spans =
+        n_step_spans(rows_of(host_idx), m_replay->step_in_episode, m_replay->ring(), m_config.n_step);
+    return n_step_targets({m_replay->r, m_replay->term, m_replay->x2}, m_replay->ring(), idx,
+                          torch::tensor(spans, torch::kInt64).to(m_device), m_config.n_step, discount());
   }
 
   static ObsBatch obs_from(const std::map<std::string, torch::Tensor>& out) {
@@ -910,6 +933,13 @@ void validate(const TrainConfig& c) {
   if (c.discount_steps < 1) reject("discount_steps must be >= 1");
   if (!(c.hindsight_fraction >= 0 && c.hindsight_fraction <= 1)) {
     reject("hindsight_fraction = " + std::to_string(c.hindsight_fraction) + " must lie in [0, 1]");
+  }
+  if (c.n_step < 1 || c.n_step > kMaxNStep) {
+    reject("n_step = " + std::to_string(c.n_step) + " must lie in [1, " + std::to_string(kMaxNStep) + "]");
+  }
+  if (c.n_step > 1 && c.hindsight_fraction > 0) {
+    reject("n_step = " + std::to_string(c.n_step) + " with hindsight_fraction = " + std::to_string(c.hindsight_fraction) +
+           ": n-step returns over relabelled goals are not supported (use one of the two)");
   }
   if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");

@@ -47,6 +47,7 @@ struct TrainConfig {
   int64_t discount_steps = 2000000;  // the schedule's length in environment steps (not the run's: pieces agree)
   double hindsight_fraction = 0;  // share of sampled transitions relabelled with a goal the episode reached
                                   // later (HER's "future"; learn/hindsight.h); 0 = none, as the paper
+  int32_t n_step = 1;  // transitions per target before it bootstraps (learn/n_step.h); 1 = one-step, as the paper
 
   // run folder
   std::string out;                // the run folder
@@ -70,6 +71,9 @@ TrainConfig small_train_config(TrainConfig base);
 // The environment configuration of a run (its observation kind and sizes
 // follow the encoder and model size).
 EnvConfig env_config_of(const TrainConfig& config);
+
+// The longest n-step return a run may ask for.
+constexpr int32_t kMaxNStep = 64;
 
 // Checks every setting; throws hexnav::Error naming the first bad one.
 void validate(const TrainConfig& config);

@@ -130,6 +130,7 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--target-entropy", target_entropy)
   HEXNAV_TAKE("--discount-steps", discount_steps)
   HEXNAV_TAKE("--hindsight-fraction", hindsight_fraction)
+  HEXNAV_TAKE("--n-step", n_step)
   HEXNAV_TAKE("--log-every", log_every)
   HEXNAV_TAKE("--checkpoint-every", checkpoint_every)
   HEXNAV_TAKE("--keep-checkpoints", keep_checkpoints)
@@ -214,6 +215,10 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--hindsight-fraction", c.hindsight_fraction,
                   "Share of sampled transitions relabelled with a goal their episode reached later (HER), 0 to 1")
       ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--n-step", c.n_step,
+                  "Transitions per target before it bootstraps (n-step returns; 1 = one-step, as the paper)")
+      ->check(CLI::Range(1, int(learn::kMaxNStep)))
       ->capture_default_str();
   cmd->add_option("--log-every", c.log_every, "Environment steps between metrics rows")->capture_default_str();
   cmd->add_option("--checkpoint-every", c.checkpoint_every, "Environment steps between checkpoints")

@@ -10,37 +10,10 @@
 #include "learn/hindsight.h"
 
 using namespace hexnav::learn;
+using Ring = hexnav::learn::test::EpisodeRing;
+using hexnav::learn::test::all_rows;
 
 namespace {
-
-// A ring of B = 3 environments and 10 step slots; environment e's episodes
-// have length 3 + e (steps in episode 0, 1, .., 2 + e, then 0 again).
-struct Ring {
-  ReplayRing ring{3, 10, 0};
-  std::vector<int32_t> steps = std::vector<int32_t>(30, 0);
-  int32_t next[3] = {0, 0, 0};
-
-  void add_steps(int64_t n) {
-    for (int64_t k = 0; k < n; ++k, ++ring.written) {
-      const int64_t slot = ring.written % ring.steps;
-      for (int64_t e = 0; e < ring.B; ++e) {
-        steps[size_t(slot * ring.B + e)] = next[e];
-        next[e] = (next[e] + 1) % int32_t(3 + e);
-      }
-    }
-  }
-  // the logical (unwrapped) vector step of a row's slot
-  int64_t logical(int64_t row) const {
-    const int64_t slot = row / ring.B, newest = (ring.written - 1) % ring.steps;
-    return ring.written - 1 - (newest - slot + ring.steps) % ring.steps;
-  }
-};
-
-std::vector<int64_t> all_rows(const Ring& r) {
-  std::vector<int64_t> rows;
-  for (int64_t i = 0; i < std::min(r.ring.written, r.ring.steps) * r.ring.B; ++i) rows.push_back(i);
-  return rows;
-}
 
 void check_same_episode(const Ring& r, const std::vector<int64_t>& rows, const std::vector<int64_t>& later) {
   for (size_t i = 0; i < rows.size(); ++i) {

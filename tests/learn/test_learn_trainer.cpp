@@ -107,6 +107,35 @@ TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][tra
   fs::remove_all(b);
 }
 
+TEST_CASE("n-step returns change the critic's targets, and their settings are checked", "[learn][trainer][nstep]") {
+  test::deterministic_setup(0);
+  const std::string a = fresh_dir("one-step"), b = fresh_dir("four-step");
+  TrainConfig one = tiny(a), four = tiny(b);
+  four.n_step = 4;
+  four.steps = one.steps = 320;
+  train(one);
+  train(four);
+  const auto ca = list_checkpoints(a + "/checkpoints"), cb = list_checkpoints(b + "/checkpoints");
+  REQUIRE(!ca.empty());
+  REQUIRE(!cb.empty());
+  // the same seed, so the same initial networks, warm-up and draws: only the targets differ
+  CHECK(read_checkpoint(ca.back()).at("agent") != read_checkpoint(cb.back()).at("agent"));
+  CHECK(train_config_from_json(train_config_json(four)).n_step == 4);
+  fs::remove_all(a);
+  fs::remove_all(b);
+
+  TrainConfig c = tiny(fresh_dir("settings"));
+  c.n_step = 0;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("n_step = 0"));
+  c.n_step = kMaxNStep + 1;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("n_step = 65"));
+  c.n_step = 3;
+  c.hindsight_fraction = 0.5;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("hindsight_fraction"));
+  c.hindsight_fraction = 0;
+  CHECK_NOTHROW(validate(c));
+}
+
 TEST_CASE("a diverging run stops naming the update and keeps its last good checkpoint", "[learn][trainer][faults]") {
   test::deterministic_setup(1);
   const std::string dir = fresh_dir("diverge");
