@@ -6,14 +6,14 @@
 // The two trainings run side by side, one process and one thread each; the
 // three policies are then evaluated on the same held-out tasks.
 //
-// Hidden ([.]): it does not pass yet, and does not fit CI's 10 minutes
-// (3000 updates take 8-12 minutes with the two trainings side by side).
-// With the target entropy of 0.5 the geometry run reached 0.144 at 14,000
-// environment steps and 0.167 at 56,000 (straight to the goal: 0.094;
-// perf/RESULTS.md, 2026-12-22): it learns to avoid the wall more often,
-// but seldom to find the gap. Run it by hand (HEXNAV_LEARNS_STEPS=N for a
-// longer budget):
+// Hidden from Catch's discovery ([.]) and registered in tests/CMakeLists.txt
+// on its own, so that CTest runs it alone: the two trainings take one core
+// each. Each trains 32,000 environment steps (7,500 updates) with 5-step
+// returns: about 7 minutes on 2 cores. perf/RESULTS.md (2026-12-22, third
+// session) has the rates and the runs that led here. By hand:
 //   hexnav_learn_tests "[learns]" -s
+// (HEXNAV_LEARNS_STEPS=N for another budget; HEXNAV_LEARNS_RUNS=A,B scores
+// two finished run folders instead of training.)
 #include "learn_test_util.h"
 
 #include <signal.h>
@@ -42,8 +42,8 @@ namespace {
 
 constexpr float kTrainDifficulty = 0.25f;  // the training tasks
 constexpr float kEvalDifficulty = 0.25f;  // the evaluated tasks (held-out maps)
-constexpr int64_t kTrainSteps = 14000;    // environment steps of each training
-constexpr double kTrainSeconds = 1500;    // at most, per training
+constexpr int64_t kTrainSteps = 32000;    // environment steps of each training
+constexpr double kTrainSeconds = 570;     // at most, for the two trainings side by side
 
 // HEXNAV_LEARNS_STEPS=N trains N environment steps instead (longer runs by
 // hand; the time limit grows in proportion).
@@ -65,7 +65,11 @@ int64_t train_steps() {
 // positive (0.5): the soft reward of a step is alpha times the policy's
 // entropy, so SAC's common -dim(A) = -2 makes every step cost something and
 // ending the episode early in a collision the better choice (at 100k steps
-// that run collided on 87 % of the tasks).
+// that run collided on 87 % of the tasks). Its targets are 5-step returns
+// (learn/n_step.h): with one-step targets each transition is sampled about
+// 16 times on this budget, too few sweeps to carry the goal's value back
+// through the gap (0.144 at 14,000 steps, 0.167 at 56,000; with n = 5,
+// 0.177 at 14,000 and 0.321 at 32,000).
 TrainConfig wall_gap_run(const std::string& out, bool control) {
   TrainConfig c = small_train_config(TrainConfig{});
   c.device = "cpu";
@@ -87,6 +91,7 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.initial_alpha = 0.01;
   c.alpha_lr = 3e-3;
   c.target_entropy = 0.5;
+  c.n_step = 5;
   c.log_every = 4096;
   c.checkpoint_every = c.steps;
   c.num_threads = 1;
