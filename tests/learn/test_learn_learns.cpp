@@ -7,10 +7,10 @@
 // three policies are then evaluated on the same held-out tasks.
 //
 // Each training runs 32,000 environment steps (7,500 updates) with 5-step
-// returns: about 7 minutes on 2 cores. It passes (seed 0: HEX-PMA 0.321,
-// control 0.125, straight 0.094), but not yet for every seed: seed 1 reached
-// 0.255 against a control of 0.134 (2 x 0.134 = 0.268), and seed 1 with
-// 40,000 steps at ratio 12.8 only 0.120. The run is bit-for-bit repeatable on
+// returns: about 7 minutes on 2 cores. It passes at seed 0 (HEX-PMA 0.321,
+// control 0.125, straight 0.094), but that is the best of three seeds:
+// seed 1 reached 0.255 against a control of 0.134 (2 x 0.134 = 0.268) and
+// seed 2 0.156 against 0.149. The run is bit-for-bit repeatable on
 // one machine, but another CPU (other SIMD kernels in LibTorch and OpenBLAS)
 // trains another trajectory, so the test stays hidden ([.]) from CI until
 // it passes across seeds. perf/RESULTS.md (2026-12-22, third session) has
