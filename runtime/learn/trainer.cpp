@@ -22,6 +22,7 @@
 #include "core/rng.h"
 #include "env/batch_env.h"
 #include "learn/checkpoint_files.h"
+#include "learn/cpu_threads.h"
 #include "learn/distributed.h"
 #include "learn/graphed_update.h"
 #include "learn/hindsight.h"
@@ -299,7 +300,7 @@ class Run {
         m_device(device),
         m_graphed(device.is_cuda() && config.cuda_graph && cuda_graphs_built() && pg == nullptr),
         m_model(model_of(config.size, m_graphed)) {
-    if (config.num_threads > 0) at::set_num_threads(config.num_threads);
+    if (config.num_threads > 0) set_cpu_threads(config.num_threads);
     if (device.is_cuda()) {
       at::globalContext().setAllowTF32CuBLAS(config.precision == "tf32");
       at::globalContext().setAllowTF32CuDNN(config.precision == "tf32");

@@ -12,6 +12,7 @@
 #include "learn/encoder.h"
 #include "learn/hindsight.h"
 #include "learn/mlp.h"
+#include "learn/cpu_threads.h"
 #include "learn/model_config.h"
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
@@ -20,23 +21,16 @@
 #undef CHECK
 #include <catch2/catch.hpp>
 
-#include <dlfcn.h>
-
 #include <fstream>
 #include <sstream>
 #include <string>
 
 namespace hexnav::learn::test {
 
-// Seeds LibTorch's default generator and uses one intra-op thread, so every
-// test's numbers repeat. Debian's LibTorch calls the system BLAS; where that
-// is OpenBLAS, its own thread pool is set to one thread too (set_num_threads
-// does not reach it, and its idle threads spinning on a shared 2-core
-// machine cost more than the small matrices gain).
+// Seeds LibTorch's default generator and uses one intra-op thread (LibTorch's
+// and OpenBLAS's, learn/cpu_threads.h), so every test's numbers repeat.
 inline void deterministic_setup(uint64_t seed) {
-  at::set_num_threads(1);
-  using SetThreads = void (*)(int);
-  if (auto openblas = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) openblas(1);
+  set_cpu_threads(1);
   torch::manual_seed(seed);
 }
 
