@@ -16,8 +16,9 @@
 // it passes across seeds. perf/RESULTS.md (2026-12-22, third session) has
 // the runs. By hand:
 //   hexnav_learn_tests "[learns]" -s
-// (HEXNAV_LEARNS_STEPS=N for another budget; HEXNAV_LEARNS_RUNS=A,B scores
-// two finished run folders instead of training.)
+// (HEXNAV_LEARNS_STEPS=N for another budget, HEXNAV_LEARNS_SEED=S for
+// another seed; HEXNAV_LEARNS_RUNS=A,B scores two finished run folders
+// instead of training.)
 #include "learn_test_util.h"
 
 #include <signal.h>
@@ -56,6 +57,12 @@ int64_t train_steps() {
   return text ? std::max<int64_t>(1000, std::atoll(text)) : kTrainSteps;
 }
 
+// HEXNAV_LEARNS_SEED=S trains both runs with seed S instead of 0.
+uint64_t train_seed() {
+  const char* text = std::getenv("HEXNAV_LEARNS_SEED");
+  return text ? std::strtoull(text, nullptr, 10) : 0;
+}
+
 // The test's run: the small configuration on wall-gap at a fixed
 // difficulty, with DESIGN section 2's line-of-sight coin at full strength
 // (no_sight_probability = 1: a task has no line of sight with probability
@@ -86,6 +93,7 @@ TrainConfig wall_gap_run(const std::string& out, bool control) {
   c.t_max = 100;
   c.fixed_difficulty = kTrainDifficulty;
   c.no_sight_probability = 1.0f;
+  c.seed = train_seed();
   c.steps = train_steps();
   c.discount_steps = c.steps;
   c.warmup = 2000;
