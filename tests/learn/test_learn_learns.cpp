@@ -10,11 +10,15 @@
 // returns: about 7 minutes on 2 cores. It passes at seed 0 (HEX-PMA 0.321,
 // control 0.125, straight 0.094), but that is the best of three seeds:
 // seed 1 reached 0.255 against a control of 0.134 (2 x 0.134 = 0.268) and
-// seed 2 0.156 against 0.149. The run is bit-for-bit repeatable on
-// one machine, but another CPU (other SIMD kernels in LibTorch and OpenBLAS)
-// trains another trajectory, so the test stays hidden ([.]) from CI until
-// it passes across seeds. perf/RESULTS.md (2026-12-22, third session) has
-// the runs. By hand:
+// seed 2 0.156 against 0.149. No other setting tried (twice the steps,
+// tau 0.02, learning rates 5e-4, batch 128, 64 environments, 3-step
+// returns) passes on every seed either: at this budget the geometry run
+// finds the gap on some seeds and not on others. A run repeats bit for bit
+// on one machine, and pin_avx2_kernels() below gives the trainings the same
+// kernels on any AVX2 CPU, but a change anywhere in the learner's numbers
+// draws another trajectory, so the test stays hidden ([.]) from CI until it
+// passes across seeds. perf/RESULTS.md (2026-12-22 third session, 2026-12-23)
+// has the runs. By hand:
 //   hexnav_learn_tests "[learns]" -s
 // (HEXNAV_LEARNS_STEPS=N for another budget, HEXNAV_LEARNS_SEED=S for
 // another seed; HEXNAV_LEARNS_RUNS=A,B scores two finished run folders
@@ -159,6 +163,20 @@ Rates evaluate(const TrainConfig& run, eval::Policy& policy) {
   return r;
 }
 
+// On an x86-64 CPU with AVX2 and FMA, the trainings use OpenBLAS's and
+// ATen's AVX2 kernels (those of the machine the test's figures come from)
+// unless the variables are set already, so that a CPU with AVX-512 trains
+// the same trajectory. Set before the children start: both libraries read
+// them when they load.
+void pin_avx2_kernels() {
+#if defined(__x86_64__)
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
+    ::setenv("OPENBLAS_CORETYPE", "Haswell", 0);
+    ::setenv("ATEN_CPU_CAPABILITY", "avx2", 0);
+  }
+#endif
+}
+
 // Starts `hexnav train --config` in a child process; returns its pid.
 pid_t start_training(const TrainConfig& c) {
   const std::string json = c.out + ".json";
@@ -205,6 +223,7 @@ TEST_CASE("HEX-PMA learns to pass the gap: twice the straight-to-goal policy and
     geometry.out = both.substr(0, both.find(','));
     control.out = both.substr(both.find(',') + 1);
   } else {
+    pin_avx2_kernels();
     const pid_t a = start_training(geometry), b = start_training(control);
     REQUIRE(a > 0);
     REQUIRE(b > 0);
