@@ -325,10 +325,8 @@ class Run {
     m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
     // rebuilt batches: two sets of observation tensors of `batch` rows
     for (const BufferView& v : observation_layout(m_env->config(), m_local_batch)) {
-      auto options = torch::TensorOptions().device(m_device).dtype(v.dtype == DType::uint8 ? torch::kUInt8
-                                                                                          : torch::kFloat32);
-      m_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
-      m_next_obs_out[v.name.substr(4)] = torch::zeros(v.shape, options);
+      m_obs_out[v.name.substr(4)] = zeros_for(v, m_device);
+      m_next_obs_out[v.name.substr(4)] = zeros_for(v, m_device);
     }
     m_env->reserve_states(m_local_batch);
     if (m_pg) {

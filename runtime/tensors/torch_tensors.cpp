@@ -25,10 +25,14 @@ torch::Tensor as_tensor(const BufferView& v) {
   return torch::from_blob(v.data, v.shape, options);
 }
 
+torch::Tensor zeros_for(const BufferView& view, const torch::Device& device) {
+  return torch::zeros(view.shape, torch::TensorOptions().dtype(torch_dtype(view.dtype)).device(device));
+}
+
 std::map<std::string, torch::Tensor> new_cpu_tensors(std::vector<BufferView>& views) {
   std::map<std::string, torch::Tensor> out;
   for (BufferView& v : views) {
-    const torch::Tensor t = torch::zeros(v.shape, torch::TensorOptions().dtype(torch_dtype(v.dtype)));
+    const torch::Tensor t = zeros_for(v, torch::kCPU);
     v.data = t.data_ptr();
     v.device = DeviceKind::cpu;
     out.emplace(v.name, t);

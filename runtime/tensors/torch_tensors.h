@@ -20,6 +20,10 @@ torch::Tensor as_tensor(const BufferView& view);
 // Every buffer of `env` by name ("obs/E", "reward", "state/position", ...).
 std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
 
+// A new zeroed tensor of `view`'s shape and dtype on `device` (the view's
+// data and device are not read).
+torch::Tensor zeros_for(const BufferView& view, const torch::Device& device);
+
 // New zeroed CPU tensors for `views` (a layout without data, e.g.
 // observation_layout), by the views' names; each view's data is pointed at
 // its tensor, so builders can write through the views.
