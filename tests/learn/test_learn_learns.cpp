@@ -13,7 +13,9 @@
 // seed 2 0.156 against 0.149. No other setting tried (twice the steps,
 // tau 0.02, learning rates 5e-4, batch 128, 64 environments, 3-step
 // returns) passes on every seed either: at this budget the geometry run
-// finds the gap on some seeds and not on others. A run repeats bit for bit
+// finds the gap on some seeds and not on others. Longer budgets help
+// (seed 1 passes at 64,000 steps, seed 2 at 128,000: 0.328 against a
+// control of 0.120), at 31 minutes a training. A run repeats bit for bit
 // on one machine, and pin_avx2_kernels() below gives the trainings the same
 // kernels on any AVX2 CPU, but a change anywhere in the learner's numbers
 // draws another trajectory, so the test stays hidden ([.]) from CI until it
