@@ -2,9 +2,11 @@
 # One call on the GPU machine: build (with ../shared/tools/device-deps.sh's
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
-#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, learnbench, dist, widths, profile, source
+#   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, resume, learnbench, dist, widths, profile, source
 #   learnbench: hexnav_bench_learn (the learner's compute profile, issue 18) as learn_bench.json
-#   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA, then a resume to TRAIN_RESUME_STEPS; the run folder packed as run.tar.gz
+#   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA; with resume, a resume to TRAIN_RESUME_STEPS;
+#          the run folder (build/device-train/run-hex-pma) packed as run.tar.gz. resume alone: the resume of the
+#          run an earlier call left on the same warm machine
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   BASELINE_SRC=dir: build that source tree's hexnav_bench (git archive of an older commit) and add it to BASELINE_BENCH
@@ -23,6 +25,10 @@ has() { [[ " $stages " == *" $1 "* ]]; }
 # The device tool returns at most 8 files: at the end the logs go into one
 # archive, also when the run is stopped by a signal.
 pack_logs() { (cd "$OUT" && tar czf logs.tar.gz --remove-files ./*.log 2>/dev/null) || true; }
+pack_run() {
+  [[ -n ${run:-} && -d $run && ! -f $OUT/run.tar.gz ]] || return 0
+  tar -C "$(dirname "$run")" -czf "$OUT/run.tar.gz" --exclude=checkpoints "$(basename "$run")" || true
+}
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
@@ -41,6 +47,7 @@ for r in rows:
           f"{100*g('hex_fraction_of_bound'):>6.1f}% {g('tris_obs_per_s'):>10.3g} {g('raster_obs_per_s'):>10.3g} {g('device_bytes_per_env_hex'):>9.0f}")
 PY
   fi
+  pack_run
   pack_logs
 }
 declare -A result
@@ -97,9 +104,11 @@ if has build; then
 fi
 
 if has tests; then
-  timeout ${TESTS_TIMEOUT:-200} "$build/tests/hexnav_gpu_tests" "[gpu]" --durations yes >"$OUT/gpu_tests.log" 2>&1 && result[gpu_tests]=passed \
-    || result[gpu_tests]=FAILED
-  tail -n 25 "$OUT/gpu_tests.log"
+  if [[ -x $build/tests/hexnav_gpu_tests ]]; then
+    timeout ${TESTS_TIMEOUT:-200} "$build/tests/hexnav_gpu_tests" "[gpu]" --durations yes >"$OUT/gpu_tests.log" 2>&1 && result[gpu_tests]=passed \
+      || result[gpu_tests]=FAILED
+    tail -n 25 "$OUT/gpu_tests.log"
+  fi
   if [[ -x $build/tests/hexnav_torch_tests ]]; then
     "$build/tests/hexnav_torch_tests" >"$OUT/torch_tests.log" 2>&1 && result[torch_tests]=passed || result[torch_tests]=FAILED
     tail -n 5 "$OUT/torch_tests.log"
@@ -146,23 +155,34 @@ if has bench; then
   done
 fi
 
-if has train; then
-  run="$OUT/run-hex-pma"
-  rm -rf "$run"
-  t0=$(date +%s)
-  timeout ${TRAIN_TIMEOUT:-240} "$build/samples/hexnav" train --encoder hex-pma --device cuda --steps ${TRAIN_STEPS:-20000} \
-    --envs ${TRAIN_ENVS:-64} --checkpoint-every ${TRAIN_CHECKPOINT_EVERY:-10000} --log-every ${TRAIN_LOG_EVERY:-2000} \
-    --no-progress --out "$run" ${TRAIN_ARGS:-} >"$OUT/train.log" 2>&1 && result[train]="ok in $(( $(date +%s) - t0 )) s" \
-    || result[train]=FAILED
-  tail -n 3 "$OUT/train.log"
-  if [[ ${result[train]} == ok* ]]; then
-    t0=$(date +%s)
-    timeout ${TRAIN_TIMEOUT:-240} "$build/samples/hexnav" train --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000} \
-      >>"$OUT/train.log" 2>&1 && result[train_resume]="ok in $(( $(date +%s) - t0 )) s" || result[train_resume]=FAILED
-    tail -n 2 "$OUT/train.log"
+# The run folder lives outside $OUT (its checkpoints are too large to come
+# back); pack_run puts it there without them, also after a signal.
+run=build/device-train/run-hex-pma
+if has train || has resume; then
+  # `resume` alone continues the run an earlier call on this (still warm) machine left
+  has train && { rm -rf "$run"; mkdir -p "$(dirname "$run")"; }
+  train_piece() {  # name, then hexnav train's arguments
+    local name=$1 t0; shift; t0=$(date +%s)
+    timeout ${TRAIN_TIMEOUT:-240} "$build/samples/hexnav" train "$@" >>"$OUT/train.log" 2>&1 \
+      && result[$name]="ok in $(( $(date +%s) - t0 )) s" || result[$name]="FAILED after $(( $(date +%s) - t0 )) s"
+    tail -n 3 "$OUT/train.log"
+  }
+  if has train; then
+    train_piece train --encoder hex-pma --device cuda --steps ${TRAIN_STEPS:-20000} \
+      --envs ${TRAIN_ENVS:-64} --checkpoint-every ${TRAIN_CHECKPOINT_EVERY:-10000} --log-every ${TRAIN_LOG_EVERY:-2000} \
+      --no-progress --out "$run" ${TRAIN_ARGS:-}
+  else
+    result[train]="ok (the earlier call's)"
   fi
-  cat "$run/metrics.csv" 2>/dev/null | cut -d, -f1-10 | column -s, -t | tail -n 15
-  (cd "$OUT" && tar czf run.tar.gz --exclude=checkpoints "$(basename "$run")" && rm -rf "$(basename "$run")") || true
+  [[ ${result[train]} == ok* ]] && has resume && train_piece train_resume --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000}
+  if [[ ${result[train_resume]:-} == FAILED* ]]; then  # where it broke, for the log
+    debugger=$(command -v gdb || command -v cuda-gdb)
+    [[ -n $debugger ]] && timeout 120 "$debugger" -q -batch -ex run -ex bt -ex "info threads" \
+      --args "$build/samples/hexnav" train --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000} >"$OUT/train_gdb.log" 2>&1
+    grep -E "^#|SIG" "$OUT/train_gdb.log" | head -n 30
+  fi
+  cut -d, -f1-10 "$run/metrics.csv" 2>/dev/null | tail -n 15
+  pack_run
 fi
 
 if has learnbench; then

@@ -58,7 +58,8 @@ struct GraphedUpdate::Impl {
     for (size_t i = 0; i < from.size(); ++i) {
       const torch::Tensor& src = *from[i];
       torch::Tensor& dst = *to[i];
-      TORCH_CHECK(src.defined() == (first || dst.defined()), "GraphedUpdate: ", kInputNames[i],
+      // The first call fixes which inputs exist (an encoder reads only some).
+      TORCH_CHECK(first || src.defined() == dst.defined(), "GraphedUpdate: ", kInputNames[i],
                   src.defined() ? " is given now but was not at the capture" : " is missing");
       if (!src.defined()) continue;
       TORCH_CHECK(src.device() == agent.device(), "GraphedUpdate: ", kInputNames[i], " is on ", src.device(),

@@ -5,6 +5,8 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
+#include "tensors/torch_tensors.h"
+
 namespace hexnav::learn {
 
 // ---------------------------------------------------------------- maths
@@ -152,7 +154,7 @@ void read_optimizer(torch::serialize::InputArchive& archive, const std::string& 
 }  // namespace
 
 SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& sac, torch::Device device)
-    : m_kind(kind), m_model(model), m_sac(sac), m_device(device) {
+    : m_kind(kind), m_model(model), m_sac(sac), m_device(concrete_device(device)) {
   validate(model);
   m_actor = Actor(kind, model);
   m_critic = Critic(kind, model);

@@ -122,7 +122,7 @@ class Replay {
     ar.read("step_in_episode", steps);
     TORCH_CHECK(steps.numel() == int64_t(step_in_episode.size()), "replay step_in_episode: saved ", steps.numel(),
                 " rows, expected ", step_in_episode.size());
-    steps = steps.to(torch::kInt32).contiguous();
+    steps = steps.to(torch::kCPU, torch::kInt32).contiguous();  // the archive was read onto the device
     std::copy(steps.data_ptr<int32_t>(), steps.data_ptr<int32_t>() + steps.numel(), step_in_episode.begin());
     torch::Tensor w;
     ar.read("written", w);
@@ -297,7 +297,7 @@ class Run {
         m_local_envs(config.envs / m_world),
         m_local_batch(config.batch / m_world),
         m_time_updates(pg && options.time_collectives),
-        m_device(device),
+        m_device(concrete_device(device)),
         m_graphed(device.is_cuda() && config.cuda_graph && cuda_graphs_built() && pg == nullptr),
         m_model(model_of(config.size, m_graphed)) {
     if (config.num_threads > 0) set_cpu_threads(config.num_threads);

@@ -25,6 +25,11 @@ torch::Tensor as_tensor(const BufferView& v) {
   return torch::from_blob(v.data, v.shape, options);
 }
 
+torch::Device concrete_device(const torch::Device& device) {
+  if (device.has_index() || device.is_cpu()) return device;
+  return torch::empty({0}, torch::TensorOptions().device(device)).device();
+}
+
 torch::Tensor zeros_for(const BufferView& view, const torch::Device& device) {
   return torch::zeros(view.shape, torch::TensorOptions().dtype(torch_dtype(view.dtype)).device(device));
 }

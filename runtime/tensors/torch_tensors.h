@@ -20,6 +20,10 @@ torch::Tensor as_tensor(const BufferView& view);
 // Every buffer of `env` by name ("obs/E", "reward", "state/position", ...).
 std::map<std::string, torch::Tensor> as_tensors(BatchEnv& env);
 
+// `device` with its index filled in ("cuda" becomes "cuda:N", N the current
+// device), as a tensor's device() reports it, so that the two compare equal.
+torch::Device concrete_device(const torch::Device& device);
+
 // A new zeroed tensor of `view`'s shape and dtype on `device` (the view's
 // data and device are not read).
 torch::Tensor zeros_for(const BufferView& view, const torch::Device& device);

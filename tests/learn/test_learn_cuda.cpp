@@ -2,7 +2,13 @@
 
 #include <torch/cuda.h>
 
+#include <filesystem>
+
+#include <unistd.h>
+
+#include "learn/checkpoint_files.h"
 #include "learn/graphed_update.h"
+#include "learn/trainer.h"
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
 #include <ATen/cuda/CUDAGraph.h>
@@ -70,8 +76,41 @@ TEST_CASE("an SAC update on CUDA gives finite losses and the policy acts on the 
     CHECK(std::isfinite(stats.temperature_loss.item<double>()));
     torch::Tensor a = agent.act(b.obs, false);
     CHECK(a.is_cuda());
-    CHECK(a.abs().max().item<double>() < 1.0);
+    // tanh in float32 reaches exactly 1 beyond |x| = 9
+    CHECK(a.abs().max().item<double>() <= 1.0);
+    CHECK(torch::isfinite(a).all().item<bool>());
   }
+}
+
+TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps finite losses", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("hexnav-learn-cuda-resume-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  TrainConfig c = test::tiny_run(dir.string());
+  c.device = "cuda";  // graphed updates where the build has them (TrainConfig::cuda_graph)
+  c.steps = 240;      // stops between checkpoints: the resume continues from step 160
+  const TrainResult first = train(c);
+  CHECK(first.env_steps == 240);
+  const TrainResult r = resume(dir.string(), 480);
+  CHECK(r.env_steps == 480);
+  CHECK(r.updates == (480 - 160) / 8 + 1);  // one a vector step of 8 from the one that fills the warm-up
+  const std::vector<std::string> checkpoints = list_checkpoints((dir / "checkpoints").string());
+  REQUIRE(!checkpoints.empty());
+  CHECK(fs::path(checkpoints.back()).filename().string().find("480") != std::string::npos);
+  // every metrics row after the warm-up has finite losses
+  std::istringstream rows(test::read_text((dir / "metrics.csv").string()));
+  std::string header, line;
+  std::getline(rows, header);
+  int n = 0;
+  while (std::getline(rows, line)) {
+    ++n;
+    INFO(line);
+    CHECK(line.find("inf") == std::string::npos);
+    if (n > 2) CHECK(line.find("nan") == std::string::npos);  // rows before the first update have no losses
+  }
+  CHECK(n == 6);  // every 80 steps to 480
+  fs::remove_all(dir);
 }
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -223,9 +262,14 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
         const double loss = relative(g.critic_loss, e.critic_loss);
         std::cout << encoder_kind_name(kind) << ": first replay against eager: parameters " << critic << " / " << actor
                   << ", critic loss " << loss << " (relative)\n";
-        CHECK(critic <= 1e-6);
-        CHECK(actor <= 1e-6);
-        CHECK(loss <= 1e-6);
+        // cuDNN may choose other convolution algorithms inside a capture
+        // (they sum in other orders): the CNNs agree to rounding, the
+        // attention encoders exactly.
+        const bool cnn = kind == EncoderKind::impala || kind == EncoderKind::impoola;
+        const double tolerance = cnn ? 1e-4 : 1e-6;
+        CHECK(critic <= tolerance);
+        CHECK(actor <= tolerance);
+        CHECK(loss <= tolerance);
       }
       if (k == 99) {
         const double critic = relative(g.critic_loss, e.critic_loss), actor = relative(g.actor_loss, e.actor_loss);
