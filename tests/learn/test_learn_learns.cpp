@@ -31,6 +31,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -56,18 +57,27 @@ constexpr float kEvalDifficulty = 0.25f;  // the evaluated tasks (held-out maps)
 constexpr int64_t kTrainSteps = 32000;    // environment steps of each training
 constexpr double kTrainSeconds = 570;     // at most, for the two trainings side by side
 
-// HEXNAV_LEARNS_STEPS=N trains N environment steps instead (longer runs by
-// hand; the time limit grows in proportion).
-int64_t train_steps() {
-  const char* text = std::getenv("HEXNAV_LEARNS_STEPS");
-  return text ? std::max<int64_t>(1000, std::atoll(text)) : kTrainSteps;
+// A whole decimal number from environment variable `name`, or `otherwise`
+// where it is unset; anything else (text, a sign, a fraction, out of range)
+// stops the test with a message that names the variable.
+uint64_t env_number(const char* name, uint64_t otherwise, uint64_t at_least, uint64_t at_most) {
+  const char* text = std::getenv(name);
+  if (!text) return otherwise;
+  const std::string s(text);
+  uint64_t value = 0;
+  const auto [end, error] = std::from_chars(s.data(), s.data() + s.size(), value);
+  if (s.empty() || error != std::errc() || end != s.data() + s.size() || value < at_least || value > at_most) {
+    FAIL(name << "=" << s << " is not a whole number from " << at_least << " to " << at_most);
+  }
+  return value;
 }
 
+// HEXNAV_LEARNS_STEPS=N trains N environment steps instead (longer runs by
+// hand; the time limit grows in proportion).
+int64_t train_steps() { return int64_t(env_number("HEXNAV_LEARNS_STEPS", kTrainSteps, 1000, 100000000)); }
+
 // HEXNAV_LEARNS_SEED=S trains both runs with seed S instead of 0.
-uint64_t train_seed() {
-  const char* text = std::getenv("HEXNAV_LEARNS_SEED");
-  return text ? std::strtoull(text, nullptr, 10) : 0;
-}
+uint64_t train_seed() { return env_number("HEXNAV_LEARNS_SEED", 0, 0, UINT64_MAX); }
 
 // The test's run: the small configuration on wall-gap at a fixed
 // difficulty, with DESIGN section 2's line-of-sight coin at full strength
