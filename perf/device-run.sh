@@ -117,6 +117,13 @@ if has tests; then
     timeout ${LEARN_TESTS_TIMEOUT:-150} "$build/tests/hexnav_learn_tests" "${LEARN_TESTS_FILTER:-[gpu]}" --durations yes >"$OUT/learn_tests.log" 2>&1 && result[learn_tests]=passed \
       || result[learn_tests]=FAILED
     tail -n 5 "$OUT/learn_tests.log"
+    if grep -q "SIGSEGV\|SIGABRT\|SIGBUS" "$OUT/learn_tests.log"; then  # where it crashed, for the log
+      crashed=$(grep -B12 "due to a fatal error condition" "$OUT/learn_tests.log" | grep -A1 -- "^-----" | grep -v -- "^-----\|^--$" | head -n 1)
+      debugger=$(command -v gdb || command -v cuda-gdb)
+      [[ -n $debugger && -n $crashed ]] && timeout 150 "$debugger" -q -batch -ex "handle SIGSEGV stop" -ex run -ex bt \
+        --args "$build/tests/hexnav_learn_tests" "${crashed}*" >"$OUT/learn_tests_gdb.log" 2>&1
+      grep -E "^#|SIG" "$OUT/learn_tests_gdb.log" 2>/dev/null | head -n 30
+    fi
   fi
   echo "tests done after $(( $(date +%s) - t_start )) s"
 fi

@@ -72,10 +72,15 @@ if(HEXNAV_TORCH)
     target_compile_definitions(hexnav_learn_tests PRIVATE HEXNAV_LEARN_CUDA_GRAPHS)
   endif()
   # One BLAS and one LibTorch thread per test process (OpenBLAS falls back to
-  # OMP_NUM_THREADS where OPENBLAS_NUM_THREADS is unset). The learning test is
-  # hidden ([.]) and runs by hand: it passes, but not yet for every training
-  # seed (test_learn_learns.cpp says more).
+  # OMP_NUM_THREADS where OPENBLAS_NUM_THREADS is unset).
   catch_discover_tests(hexnav_learn_tests PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1)
+  # The learning test (test_learn_learns.cpp) is hidden from discovery ([.])
+  # and registered on its own: it trains two runs side by side, one a core,
+  # so it runs alone, and its 10 minutes are a limit. It runs at seed 0
+  # (that file says why that seed and what the others give).
+  add_test(NAME "HEX-PMA learns to pass the gap (the learning test)" COMMAND hexnav_learn_tests "[learns]")
+  set_tests_properties("HEX-PMA learns to pass the gap (the learning test)" PROPERTIES
+                       RUN_SERIAL TRUE TIMEOUT 600 ENVIRONMENT OMP_NUM_THREADS=1)
 endif()
 
 # GPU tests: built wherever CUDA compiles, skipped cleanly where no device answers.
