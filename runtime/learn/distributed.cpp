@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -483,6 +484,10 @@ ProcessGroup::ProcessGroup(std::unique_ptr<ProcessGroupImpl> impl) : m_impl(std:
 
 std::unique_ptr<ProcessGroup> ProcessGroup::join(const LaunchInfo& launch, const DistributedOptions& options) {
   validate(options);
+  // A write to the socket of a rank that just died raises SIGPIPE, which
+  // ends this process without a word; ignored, the write fails with EPIPE
+  // and the failure names the rank (as Python, which ignores it, does).
+  std::signal(SIGPIPE, SIG_IGN);
   auto impl = std::make_unique<ProcessGroupImpl>();
   impl->launch = launch;
   impl->options = options;

@@ -45,7 +45,9 @@ Image render_line_plot(const LinePlot& plot) {
     draw_line(image, {px(xv), y0}, {px(xv), y1}, grid, 1.0);
     const std::string ys = tick_text(yv), xs = tick_text(xv);
     draw_text(image, int(x0) - 8 - text_width(ys, 2), int(py(yv)) - 6, ys, ink, 2);
-    draw_text(image, int(px(xv)) - text_width(xs, 2) / 2, int(y0) + 8, xs, ink, 2);
+    // centred under its tick, but kept inside the image (the last one would overhang the right margin)
+    const int xs_width = text_width(xs, 2);
+    draw_text(image, std::clamp(int(px(xv)) - xs_width / 2, 0, std::max(0, W - 2 - xs_width)), int(y0) + 8, xs, ink, 2);
   }
   draw_line(image, {x0, y0}, {x1, y0}, ink, 1.5);
   draw_line(image, {x0, y0}, {x0, y1}, ink, 1.5);
