@@ -90,9 +90,16 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   TrainConfig c = test::tiny_run(dir.string());
   c.device = "cuda";  // graphed updates where the build has them (TrainConfig::cuda_graph)
   c.steps = 240;      // stops between checkpoints: the resume continues from step 160
-  const TrainResult first = train(c);
+  TrainResult first, r;
+  {
+    INFO("phase: the first training, to 240 steps");  // printed with a crash, too
+    first = train(c);
+  }
   CHECK(first.env_steps == 240);
-  const TrainResult r = resume(dir.string(), 480);
+  {
+    INFO("phase: the resume from step 160, to 480 steps");
+    r = resume(dir.string(), 480);
+  }
   CHECK(r.env_steps == 480);
   CHECK(r.updates == (480 - 160) / 8 + 1);  // one a vector step of 8 from the one that fills the warm-up
   const std::vector<std::string> checkpoints = list_checkpoints((dir / "checkpoints").string());
