@@ -29,6 +29,14 @@ pack_run() {
   [[ -n ${run:-} && -d $run && ! -f $OUT/run.tar.gz ]] || return 0
   tar -C "$(dirname "$run")" -czf "$OUT/run.tar.gz" --exclude=checkpoints "$(basename "$run")" || true
 }
+# backtrace NAME COMMAND...: COMMAND run again under gdb (or cuda-gdb), its
+# backtrace in $OUT/NAME.log and the frames printed
+backtrace() {
+  local name=$1 debugger; shift
+  debugger=$(command -v gdb || command -v cuda-gdb) || return 0
+  timeout 150 "$debugger" -q -batch -ex run -ex bt -ex "info threads" --args "$@" >"$OUT/$name.log" 2>&1
+  grep -E "^#|SIG" "$OUT/$name.log" | head -n 30
+}
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
@@ -119,10 +127,7 @@ if has tests; then
     tail -n 5 "$OUT/learn_tests.log"
     if grep -q "SIGSEGV\|SIGABRT\|SIGBUS" "$OUT/learn_tests.log"; then  # where it crashed, for the log
       crashed=$(grep -B12 "due to a fatal error condition" "$OUT/learn_tests.log" | grep -A1 -- "^-----" | grep -v -- "^-----\|^--$" | head -n 1)
-      debugger=$(command -v gdb || command -v cuda-gdb)
-      [[ -n $debugger && -n $crashed ]] && timeout 150 "$debugger" -q -batch -ex "handle SIGSEGV stop" -ex run -ex bt \
-        --args "$build/tests/hexnav_learn_tests" "${crashed}*" >"$OUT/learn_tests_gdb.log" 2>&1
-      grep -E "^#|SIG" "$OUT/learn_tests_gdb.log" 2>/dev/null | head -n 30
+      [[ -n $crashed ]] && backtrace learn_tests_gdb "$build/tests/hexnav_learn_tests" "${crashed}*"
     fi
   fi
   echo "tests done after $(( $(date +%s) - t_start )) s"
@@ -183,10 +188,7 @@ if has train || has resume; then
   fi
   [[ ${result[train]} == ok* ]] && has resume && train_piece train_resume --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000}
   if [[ ${result[train_resume]:-} == FAILED* ]]; then  # where it broke, for the log
-    debugger=$(command -v gdb || command -v cuda-gdb)
-    [[ -n $debugger ]] && timeout 120 "$debugger" -q -batch -ex run -ex bt -ex "info threads" \
-      --args "$build/samples/hexnav" train --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000} >"$OUT/train_gdb.log" 2>&1
-    grep -E "^#|SIG" "$OUT/train_gdb.log" | head -n 30
+    backtrace train_gdb "$build/samples/hexnav" train --resume "$run" --steps ${TRAIN_RESUME_STEPS:-24000}
   fi
   cut -d, -f1-10 "$run/metrics.csv" 2>/dev/null | tail -n 15
   pack_run

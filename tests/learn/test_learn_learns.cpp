@@ -13,8 +13,8 @@
 // 0.134 (2 x 0.134 = 0.268) and seed 2 0.156 against 0.149. No other
 // setting tried (twice the steps, tau 0.02, learning rates 5e-4 or 2e-3,
 // batch 128, 64 environments, 3-step returns, half the replay ratio over
-// twice the steps) passes on every seed either: at this budget the geometry run finds
-// the gap on some seeds and not on others. Longer budgets do (seed 1 passes
+// twice the steps) passes on every seed either: at this budget the
+// geometry run finds the gap on some seeds and not on others. Longer budgets do (seed 1 passes
 // at 64,000 steps, seed 2 at 128,000: 0.328 against a control of 0.120;
 // at 96,000 steps all three score 0.297-0.389), but a 128,000-step training
 // takes 31 minutes, past this test's 10. A run repeats bit for bit, and
