@@ -30,12 +30,15 @@ pack_run() {
   tar -C "$(dirname "$run")" -czf "$OUT/run.tar.gz" --exclude=checkpoints "$(basename "$run")" || true
 }
 # backtrace NAME COMMAND...: COMMAND run again under gdb (or cuda-gdb), its
-# backtrace in $OUT/NAME.log and the frames printed
+# backtrace in $OUT/NAME.log and the frames printed; the words on top of the
+# stack name the caller where the frames cannot (a call through a null pointer:
+# popping that return address lets the second backtrace unwind from the caller)
 backtrace() {
   local name=$1 debugger; shift
   debugger=$(command -v gdb || command -v cuda-gdb) || return 0
-  timeout 150 "$debugger" -q -batch -ex run -ex bt -ex "info threads" --args "$@" >"$OUT/$name.log" 2>&1
-  grep -E "^#|SIG" "$OUT/$name.log" | head -n 30
+  timeout 150 "$debugger" -q -batch -ex run -ex bt -ex 'x/8a $sp' -ex "info threads" \
+    -ex 'x/12i *(void**)$sp - 30' -ex 'set $pc = *(void**)$sp' -ex 'set $sp = $sp + 8' -ex bt --args "$@" >"$OUT/$name.log" 2>&1
+  grep -E "^#|SIG|^0x" "$OUT/$name.log" | head -n 40
 }
 summary() {
   echo
@@ -127,7 +130,16 @@ if has tests; then
     tail -n 5 "$OUT/learn_tests.log"
     if grep -q "SIGSEGV\|SIGABRT\|SIGBUS" "$OUT/learn_tests.log"; then  # where it crashed, for the log
       crashed=$(grep -B12 "due to a fatal error condition" "$OUT/learn_tests.log" | grep -A1 -- "^-----" | grep -v -- "^-----\|^--$" | head -n 1)
-      [[ -n $crashed ]] && backtrace learn_tests_gdb "$build/tests/hexnav_learn_tests" "${crashed}*"
+      # Catch reads a comma as "or": the name up to its first comma, then a wildcard
+      crashed="${crashed%%,*}*"
+      if [[ $crashed != "*" ]]; then
+        backtrace learn_tests_gdb "$build/tests/hexnav_learn_tests" "$crashed"
+        # the tests the crash kept from running
+        timeout ${LEARN_TESTS_TIMEOUT:-150} "$build/tests/hexnav_learn_tests" "${LEARN_TESTS_FILTER:-[gpu]}~$crashed" \
+          --durations yes >"$OUT/learn_tests_rest.log" 2>&1 && result[learn_tests]+=", the rest passed" \
+          || result[learn_tests]+=", the rest FAILED too"
+        tail -n 5 "$OUT/learn_tests_rest.log"
+      fi
     fi
   fi
   echo "tests done after $(( $(date +%s) - t_start )) s"

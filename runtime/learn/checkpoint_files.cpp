@@ -1,6 +1,8 @@
 #include "learn/checkpoint_files.h"
 
 #include <fcntl.h>
+#include <ftw.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -72,11 +74,30 @@ std::vector<uint8_t> read_all(const std::string& path) {
 
 }  // namespace
 
+std::string remove_tree(const std::string& path) {
+  struct stat st;
+  if (::lstat(path.c_str(), &st) != 0) {
+    return errno == ENOENT ? "" : "cannot remove " + path + ": " + std::strerror(errno);
+  }
+  // depth first, without following links: a folder's entries go before it
+  thread_local std::string failed;
+  failed.clear();
+  auto remove_one = [](const char* p, const struct stat*, int, struct FTW*) -> int {
+    if (::remove(p) == 0 || errno == ENOENT) return 0;
+    failed = std::string("cannot remove ") + p + ": " + std::strerror(errno);
+    return 1;
+  };
+  if (::nftw(path.c_str(), remove_one, 16, FTW_DEPTH | FTW_PHYS) != 0 && failed.empty()) {
+    failed = "cannot remove " + path + ": " + std::strerror(errno);
+  }
+  return failed;
+}
+
 void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs) {
   const fs::path final_dir(dir);
   const fs::path partial = final_dir.parent_path() / (".partial-" + final_dir.filename().string());
+  if (const std::string failed = remove_tree(partial.string()); !failed.empty()) throw Error(failed);
   std::error_code ec;
-  fs::remove_all(partial, ec);
   fs::create_directories(partial, ec);
   if (ec) throw Error("cannot create " + partial.string() + ": " + ec.message());
   try {
@@ -98,12 +119,12 @@ void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs) {
     const std::string text = manifest.dump(1);
     write_synced((partial / "manifest.json").string(), reinterpret_cast<const uint8_t*>(text.data()), text.size());
     sync_folder(partial.string());
-    fs::remove_all(final_dir, ec);
+    if (const std::string failed = remove_tree(final_dir.string()); !failed.empty()) throw Error(failed);
     fs::rename(partial, final_dir, ec);
     if (ec) throw Error("cannot rename " + partial.string() + " to " + final_dir.string() + ": " + ec.message());
     sync_folder(final_dir.parent_path().string());
   } catch (...) {
-    fs::remove_all(partial, ec);
+    remove_tree(partial.string());
     throw;
   }
 }
@@ -150,8 +171,8 @@ std::vector<std::string> list_checkpoints(const std::string& checkpoints_dir) {
 
 void prune_checkpoints(const std::string& checkpoints_dir, int32_t keep) {
   std::vector<std::string> all = list_checkpoints(checkpoints_dir);
-  std::error_code ec;
-  for (size_t i = 0; i + size_t(std::max(keep, 1)) < all.size(); ++i) fs::remove_all(all[i], ec);
+  // best effort: a checkpoint that stays costs disk, not correctness
+  for (size_t i = 0; i + size_t(std::max(keep, 1)) < all.size(); ++i) remove_tree(all[i]);
 }
 
 void write_file_atomically(const std::string& path, const std::string& text) {

@@ -1188,7 +1188,8 @@ TrainResult resume(const std::string& run_dir, int64_t steps, const DataParallel
       }
       // shards newer than the checkpoint (a write that rank 0 never completed) go
       for (const std::string& other : list_checkpoints(shards.string())) {
-        if (fs::path(other).filename().string() > name) fs::remove_all(other);
+        if (fs::path(other).filename().string() <= name) continue;
+        if (const std::string failed = remove_tree(other); !failed.empty()) throw Error(failed);
       }
     }
     const torch::Device device = bind_device(config, parallel);

@@ -86,7 +86,9 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   if (!cuda_or_skip()) return;
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("hexnav-learn-cuda-resume-" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  // remove_tree, not fs::remove_all: see learn/checkpoint_files.h (the resume's
+  // pruning of step-160 was where this test crashed on CUDA's LibTorch)
+  REQUIRE(remove_tree(dir.string()).empty());
   TrainConfig c = test::tiny_run(dir.string());
   c.device = "cuda";  // graphed updates where the build has them (TrainConfig::cuda_graph)
   c.steps = 240;      // stops between checkpoints: the resume continues from step 160
@@ -103,7 +105,7 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   CHECK(r.env_steps == 480);
   CHECK(r.updates == (480 - 160) / 8 + 1);  // one a vector step of 8 from the one that fills the warm-up
   const std::vector<std::string> checkpoints = list_checkpoints((dir / "checkpoints").string());
-  REQUIRE(!checkpoints.empty());
+  REQUIRE(checkpoints.size() == size_t(c.keep_checkpoints));  // 160, 240, 320 and 480 written, the oldest pruned
   CHECK(fs::path(checkpoints.back()).filename().string().find("480") != std::string::npos);
   // every metrics row after the warm-up has finite losses
   std::istringstream rows(test::read_text((dir / "metrics.csv").string()));
@@ -117,7 +119,7 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
     if (n > 2) CHECK(line.find("nan") == std::string::npos);  // rows before the first update have no losses
   }
   CHECK(n == 6);  // every 80 steps to 480
-  fs::remove_all(dir);
+  CHECK(remove_tree(dir.string()).empty());
 }
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)

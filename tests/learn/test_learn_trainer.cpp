@@ -214,3 +214,41 @@ TEST_CASE("kill -9 at random moments always resumes from the newest complete che
   fs::remove_all(dir);
   fs::remove(dir + ".json");
 }
+
+TEST_CASE("remove_tree removes a folder tree without following its links", "[learn][trainer][files]") {
+  const fs::path root = fresh_dir("remove-tree");
+  const fs::path outside = fs::path(fresh_dir("remove-tree-outside"));
+  fs::create_directories(root / "a" / "b" / "c");
+  fs::create_directories(outside);
+  for (const fs::path& f : {root / "top.bin", root / "a" / "one", root / "a" / "b" / "c" / "deep"}) {
+    std::ofstream(f) << "x";
+  }
+  std::ofstream(outside / "kept") << "kept";
+  fs::create_directory_symlink(outside, root / "a" / "link");
+  CHECK(remove_tree(root.string()).empty());
+  CHECK(!fs::exists(fs::symlink_status(root)));
+  CHECK(read_text((outside / "kept").string()) == "kept");  // the link went, not what it names
+  CHECK(remove_tree(root.string()).empty());                // a missing path is no error
+  // a path through a file cannot be removed, and the message names it
+  const std::string through_file = (outside / "kept" / "below").string();
+  const std::string failed = remove_tree(through_file);
+  CHECK(failed.find(through_file) != std::string::npos);
+  fs::remove_all(outside);
+}
+
+TEST_CASE("pruning keeps the newest checkpoints and removes the others with their parts", "[learn][trainer][files]") {
+  const fs::path dir = fresh_dir("prune");
+  for (int step : {100, 200, 300, 400}) {
+    char name[32];
+    std::snprintf(name, sizeof name, "step-%012d", step);
+    write_checkpoint((dir / name).string(), {{"agent", std::vector<uint8_t>(10, uint8_t(step))}});
+  }
+  prune_checkpoints(dir.string(), 2);
+  const std::vector<std::string> kept = list_checkpoints(dir.string());
+  REQUIRE(kept.size() == 2);
+  CHECK(fs::path(kept[0]).filename() == "step-000000000300");
+  CHECK(fs::path(kept[1]).filename() == "step-000000000400");
+  CHECK(read_checkpoint(kept[1]).at("agent") == std::vector<uint8_t>(10, uint8_t(400 % 256)));
+  CHECK(!fs::exists(dir / "step-000000000100"));
+  fs::remove_all(dir);
+}
