@@ -35,10 +35,12 @@ void prune_checkpoints(const std::string& checkpoints_dir, int32_t keep);
 
 // Removes `path` and, where it is a folder, everything under it (symbolic
 // links are removed, not followed); a missing path is no error. Returns ""
-// or what failed, naming the path. Not std::filesystem::remove_all: PyTorch's
-// CUDA wheels (2.11) export their own copies of libstdc++'s directory
-// iterator internals, and libstdc++'s remove_all called through them jumped
-// to a null address on a non-empty folder (perf/RESULTS.md, 2026-12-23 night).
+// or what failed, naming the path. Not std::filesystem::remove_all: PyTorch
+// 2.11's wheel exports its own copy of remove_all from libtorch.so, which
+// reaches recursive_directory_iterator::__erase through a weak reference
+// that no libstdc++ defines; a program linked to that LibTorch jumps to
+// address 0 on the first non-empty folder it removes (perf/RESULTS.md,
+// 2026-12-23 night).
 std::string remove_tree(const std::string& path);
 
 // Writes `text` to `path` atomically (temporary file, fsync, rename).
