@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 
 #include "learn/attention.h"
+#include "learn/checkpoint_files.h"
 #include "learn/encoder.h"
 #include "learn/hindsight.h"
 #include "learn/mlp.h"
@@ -21,11 +22,21 @@
 #undef CHECK
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
 namespace hexnav::learn::test {
+
+// Removes a test's folder and everything in it, or throws naming what it
+// could not remove. learn::remove_tree, never std::filesystem::remove_all,
+// which crashes under PyTorch 2.11's LibTorch (learn/checkpoint_files.h).
+inline void remove_folder(const std::filesystem::path& p) {
+  const std::string failed = remove_tree(p.string());
+  if (!failed.empty()) throw std::runtime_error(failed);
+}
 
 // Seeds LibTorch's default generator and uses one intra-op thread (LibTorch's
 // and OpenBLAS's, learn/cpu_threads.h), so every test's numbers repeat.

@@ -86,9 +86,9 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   if (!cuda_or_skip()) return;
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / ("hexnav-learn-cuda-resume-" + std::to_string(::getpid()));
-  // remove_tree, not fs::remove_all: see learn/checkpoint_files.h (the resume's
-  // pruning of step-160 was where this test crashed on CUDA's LibTorch)
-  REQUIRE(remove_tree(dir.string()).empty());
+  // the resume's pruning of step-160 is where std::filesystem::remove_all
+  // crashed under PyTorch 2.11's LibTorch (learn/checkpoint_files.h)
+  test::remove_folder(dir);
   TrainConfig c = test::tiny_run(dir.string());
   c.device = "cuda";  // graphed updates where the build has them (TrainConfig::cuda_graph)
   c.steps = 240;      // stops between checkpoints: the resume continues from step 160
@@ -119,7 +119,7 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
     if (n > 2) CHECK(line.find("nan") == std::string::npos);  // rows before the first update have no losses
   }
   CHECK(n == 6);  // every 80 steps to 480
-  CHECK(remove_tree(dir.string()).empty());
+  test::remove_folder(dir);
 }
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)

@@ -67,7 +67,7 @@ bool device_answers() {
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("hexnav-dist-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(p);
+  hexnav::learn::test::remove_folder(p);
   return p.string();
 }
 
@@ -379,7 +379,7 @@ TEST_CASE("Gloo ranks stay identical after 50 updates, equal to one process aver
       for (size_t i = 0; i < ranks[0].size(); ++i) same += torch::equal(ranks[size_t(r)][i], ranks[0][i]);
       CHECK(same == int64_t(ranks[0].size()));
     }
-    fs::remove_all(dir);
+    hexnav::learn::test::remove_folder(dir);
     return;
   }
   // the reference: one process, one thread and agent per rank, gradients averaged in memory
@@ -425,7 +425,7 @@ TEST_CASE("Gloo ranks stay identical after 50 updates, equal to one process aver
       CHECK(worst < 1e-3);  // CUDA: two processes' reductions need not round alike
     }
   }
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
 }
 
 // ------------------------------------------------------------- trainer level
@@ -528,7 +528,7 @@ TEST_CASE("a data-parallel run resumes bit for bit, and two hosts on 127.0.0.1 t
     CHECK_THAT(log, Catch::Contains("world size " + w) && Catch::Contains("world size 1"));
   }
   for (const std::string& d : {a, b}) {
-    fs::remove_all(d);
+    hexnav::learn::test::remove_folder(d);
     for (const char* ext : {".json", ".log", ".0.log", ".1.log", ".resume.log", ".mismatch.log"}) fs::remove(d + ext);
   }
 }
@@ -612,7 +612,7 @@ TEST_CASE("a killed rank stops the others within the timeout, naming it, and --n
     for (pid_t p : ranks) CHECK((::kill(p, 0) != 0 && errno == ESRCH));
     ::prctl(PR_SET_CHILD_SUBREAPER, 0);
   }
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
   for (const char* ext : {".json", ".0.log", ".1.log", ".launcher.log"}) fs::remove(dir + ext);
 }
 
@@ -633,6 +633,6 @@ TEST_CASE("a rank that fails on its own error stops the others, which name it an
   CHECK(!exited_ok(s1));
   CHECK_THAT(log1, Catch::Contains("rank 1's settings differ from rank 0's") && Catch::Contains("\"steps\" = 960"));
   CHECK_THAT(log0, Catch::Contains("rank 1 failed") && Catch::Contains("settings differ"));
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
   for (const char* ext : {".json", ".0.log", ".1.log"}) fs::remove(dir + ext);
 }

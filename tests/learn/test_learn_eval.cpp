@@ -30,7 +30,7 @@ namespace {
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("hexnav-learn-eval-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(p);
+  hexnav::learn::test::remove_folder(p);
   return p.string();
 }
 
@@ -143,7 +143,7 @@ TEST_CASE("a checkpoint of another encoder, a missing one and a sweep of a non-H
   o.run_dir = copy;
   o.checkpoint = ck;
   CHECK_THROWS(load_learned_policy(o));
-  fs::remove_all(copy);
+  hexnav::learn::test::remove_folder(copy);
 }
 
 TEST_CASE("the protocol evaluates a learned run on its splits, and the sweep at other M and K_cell",

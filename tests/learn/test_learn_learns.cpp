@@ -228,7 +228,7 @@ bool wait_for(pid_t pid, double seconds) {
 TEST_CASE("HEX-PMA learns to pass the gap: twice the straight-to-goal policy and twice the control",
           "[.][learn][learns]") {
   const fs::path base = fs::temp_directory_path() / ("hexnav-learns-" + std::to_string(::getpid()));
-  fs::remove_all(base);
+  hexnav::learn::test::remove_folder(base);
   fs::create_directories(base);
   TrainConfig geometry = wall_gap_run((base / "geometry").string(), false);
   TrainConfig control = wall_gap_run((base / "control").string(), true);
@@ -270,5 +270,5 @@ TEST_CASE("HEX-PMA learns to pass the gap: twice the straight-to-goal policy and
   CHECK(with_geometry.success() >= 0.2);  // so that 2 x 0 cannot pass
   CHECK(with_geometry.success() >= 2 * straight.success());
   CHECK(with_geometry.success() >= 2 * without.success());
-  fs::remove_all(base);
+  hexnav::learn::test::remove_folder(base);
 }

@@ -28,7 +28,7 @@ namespace {
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("hexnav-learn-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(p);
+  hexnav::learn::test::remove_folder(p);
   return p.string();
 }
 
@@ -103,8 +103,8 @@ TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][tra
     CHECK(int64_t(fs::file_size(entry.path())) <= kMaxCheckpointFileBytes);
   }
   CHECK(ca.size() <= 3);
-  fs::remove_all(a);
-  fs::remove_all(b);
+  hexnav::learn::test::remove_folder(a);
+  hexnav::learn::test::remove_folder(b);
 }
 
 TEST_CASE("n-step returns change the critic's targets, and their settings are checked", "[learn][trainer][nstep]") {
@@ -121,8 +121,8 @@ TEST_CASE("n-step returns change the critic's targets, and their settings are ch
   // the same seed, so the same initial networks, warm-up and draws: only the targets differ
   CHECK(read_checkpoint(ca.back()).at("agent") != read_checkpoint(cb.back()).at("agent"));
   CHECK(train_config_from_json(train_config_json(four)).n_step == 4);
-  fs::remove_all(a);
-  fs::remove_all(b);
+  hexnav::learn::test::remove_folder(a);
+  hexnav::learn::test::remove_folder(b);
 
   TrainConfig c = tiny(fresh_dir("settings"));
   c.n_step = 0;
@@ -156,7 +156,7 @@ TEST_CASE("a diverging run stops naming the update and keeps its last good check
   const auto kept = list_checkpoints(dir + "/checkpoints");
   REQUIRE(!kept.empty());  // the one written during warm-up, before any update
   CHECK_NOTHROW(read_checkpoint(kept.back()));
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
 }
 
 TEST_CASE("an unusable output folder is an error before training", "[learn][trainer][faults]") {
@@ -190,7 +190,7 @@ TEST_CASE("kill -9 at random moments always resumes from the newest complete che
       if (have) {
         ::execl(cli.c_str(), cli.c_str(), "train", "--resume", dir.c_str(), (char*)nullptr);
       } else {
-        fs::remove_all(dir);
+        remove_tree(dir);  // never throws in the child; a folder left over fails the training, by name
         ::execl(cli.c_str(), cli.c_str(), "train", "--config", (dir + ".json").c_str(), "--size", "small",
                 "--device", "cpu", "--no-progress", (char*)nullptr);
       }
@@ -211,7 +211,7 @@ TEST_CASE("kill -9 at random moments always resumes from the newest complete che
   REQUIRE(!list_checkpoints(dir + "/checkpoints").empty());
   const TrainResult r = resume(dir);
   CHECK(r.env_steps == 800);
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
   fs::remove(dir + ".json");
 }
 
@@ -233,7 +233,7 @@ TEST_CASE("remove_tree removes a folder tree without following its links", "[lea
   const std::string through_file = (outside / "kept" / "below").string();
   const std::string failed = remove_tree(through_file);
   CHECK(failed.find(through_file) != std::string::npos);
-  fs::remove_all(outside);
+  hexnav::learn::test::remove_folder(outside);
 }
 
 TEST_CASE("pruning keeps the newest checkpoints and removes the others with their parts", "[learn][trainer][files]") {
@@ -250,5 +250,5 @@ TEST_CASE("pruning keeps the newest checkpoints and removes the others with thei
   CHECK(fs::path(kept[1]).filename() == "step-000000000400");
   CHECK(read_checkpoint(kept[1]).at("agent") == std::vector<uint8_t>(10, uint8_t(400 % 256)));
   CHECK(!fs::exists(dir / "step-000000000100"));
-  fs::remove_all(dir);
+  hexnav::learn::test::remove_folder(dir);
 }
