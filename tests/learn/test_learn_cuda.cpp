@@ -91,7 +91,7 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   test::remove_folder(dir);
   TrainConfig c = test::tiny_run(dir.string());
   c.device = "cuda";  // graphed updates where the build has them (TrainConfig::cuda_graph)
-  c.steps = 240;      // stops between checkpoints: the resume continues from step 160
+  c.steps = 240;      // checkpoints at 160 and at the end, 240; the resume continues from 240
   TrainResult first, r;
   {
     INFO("phase: the first training, to 240 steps");  // printed with a crash, too
@@ -99,13 +99,15 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   }
   CHECK(first.env_steps == 240);
   {
-    INFO("phase: the resume from step 160, to 480 steps");
+    INFO("phase: the resume from step 240, to 480 steps");
     r = resume(dir.string(), 480);
   }
   CHECK(r.env_steps == 480);
-  CHECK(r.updates == (480 - 160) / 8 + 1);  // one a vector step of 8 from the one that fills the warm-up
+  // the whole run's: one a vector step of 8 from the one that fills the warm-up (160)
+  CHECK(r.updates == (480 - 160) / 8 + 1);
   const std::vector<std::string> checkpoints = list_checkpoints((dir / "checkpoints").string());
-  REQUIRE(checkpoints.size() == size_t(c.keep_checkpoints));  // 160, 240, 320 and 480 written, the oldest pruned
+  // 160, 240, 320 and 480 written: the resume pruned 160
+  REQUIRE(checkpoints.size() == size_t(c.keep_checkpoints));
   CHECK(fs::path(checkpoints.back()).filename().string().find("480") != std::string::npos);
   // every metrics row after the warm-up has finite losses
   std::istringstream rows(test::read_text((dir / "metrics.csv").string()));
