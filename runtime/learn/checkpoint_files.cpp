@@ -75,10 +75,6 @@ std::vector<uint8_t> read_all(const std::string& path) {
 }  // namespace
 
 std::string remove_tree(const std::string& path) {
-  struct stat st;
-  if (::lstat(path.c_str(), &st) != 0) {
-    return errno == ENOENT ? "" : "cannot remove " + path + ": " + std::strerror(errno);
-  }
   // depth first, without following links: a folder's entries go before it
   thread_local std::string failed;
   failed.clear();
@@ -87,7 +83,7 @@ std::string remove_tree(const std::string& path) {
     failed = std::string("cannot remove ") + p + ": " + std::strerror(errno);
     return 1;
   };
-  if (::nftw(path.c_str(), remove_one, 16, FTW_DEPTH | FTW_PHYS) != 0 && failed.empty()) {
+  if (::nftw(path.c_str(), remove_one, 16, FTW_DEPTH | FTW_PHYS) != 0 && failed.empty() && errno != ENOENT) {
     failed = "cannot remove " + path + ": " + std::strerror(errno);
   }
   return failed;
@@ -129,6 +125,12 @@ void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs) {
   }
 }
 
+std::string checkpoint_folder_name(int64_t env_steps) {
+  char name[32];
+  std::snprintf(name, sizeof name, "step-%012lld", (long long)env_steps);
+  return name;
+}
+
 CheckpointBlobs read_checkpoint(const std::string& dir) {
   const fs::path root(dir);
   const std::vector<uint8_t> text = read_all((root / "manifest.json").string());
@@ -165,7 +167,7 @@ std::vector<std::string> list_checkpoints(const std::string& checkpoints_dir) {
     const std::string name = entry.path().filename().string();
     if (entry.is_directory() && name.rfind("step-", 0) == 0) out.push_back(entry.path().string());
   }
-  std::sort(out.begin(), out.end());  // step-%012lld: lexical = numeric
+  std::sort(out.begin(), out.end());  // checkpoint_folder_name: lexical = numeric
   return out;
 }
 

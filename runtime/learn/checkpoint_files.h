@@ -22,6 +22,10 @@ using CheckpointBlobs = std::map<std::string, std::vector<uint8_t>>;
 // the path on any failure (the partial folder is removed).
 void write_checkpoint(const std::string& dir, const CheckpointBlobs& blobs);
 
+// The name of the checkpoint folder written at `env_steps` ("step-" and 12
+// digits, so that names sort as their steps do).
+std::string checkpoint_folder_name(int64_t env_steps);
+
 // Reads a checkpoint folder back, verifying the manifest's sizes and
 // checksums; throws hexnav::Error naming the file where one does not match.
 CheckpointBlobs read_checkpoint(const std::string& dir);

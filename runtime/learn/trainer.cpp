@@ -811,8 +811,7 @@ class Run {
     ar.write("map_ids_used", torch::tensor(used, torch::kInt32));
     if (m_rank != 0) ar.write("agent_generator", m_agent->generator().get_state());
     blobs["trainer"] = bytes_of(archive_bytes(ar));
-    char name[64];
-    std::snprintf(name, sizeof name, "step-%012lld", (long long)m_env_steps);
+    const std::string name = checkpoint_folder_name(m_env_steps);
     const std::string dir = (checkpoints_folder() / name).string();
     if (m_rank != 0) write_checkpoint(dir, blobs);
     if (m_pg) m_pg->barrier();  // every shard is complete

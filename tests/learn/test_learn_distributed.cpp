@@ -46,6 +46,7 @@ namespace fs = std::filesystem;
 
 using hexnav::learn::test::metrics_without_timing;
 using hexnav::learn::test::read_text;
+using hexnav::learn::test::remove_folder;
 
 namespace {
 
@@ -67,7 +68,7 @@ bool device_answers() {
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("hexnav-dist-test-" + name + "-" + std::to_string(::getpid()));
-  hexnav::learn::test::remove_folder(p);
+  remove_folder(p);
   return p.string();
 }
 
@@ -379,7 +380,7 @@ TEST_CASE("Gloo ranks stay identical after 50 updates, equal to one process aver
       for (size_t i = 0; i < ranks[0].size(); ++i) same += torch::equal(ranks[size_t(r)][i], ranks[0][i]);
       CHECK(same == int64_t(ranks[0].size()));
     }
-    hexnav::learn::test::remove_folder(dir);
+    remove_folder(dir);
     return;
   }
   // the reference: one process, one thread and agent per rank, gradients averaged in memory
@@ -425,7 +426,7 @@ TEST_CASE("Gloo ranks stay identical after 50 updates, equal to one process aver
       CHECK(worst < 1e-3);  // CUDA: two processes' reductions need not round alike
     }
   }
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
 }
 
 // ------------------------------------------------------------- trainer level
@@ -528,7 +529,7 @@ TEST_CASE("a data-parallel run resumes bit for bit, and two hosts on 127.0.0.1 t
     CHECK_THAT(log, Catch::Contains("world size " + w) && Catch::Contains("world size 1"));
   }
   for (const std::string& d : {a, b}) {
-    hexnav::learn::test::remove_folder(d);
+    remove_folder(d);
     for (const char* ext : {".json", ".log", ".0.log", ".1.log", ".resume.log", ".mismatch.log"}) fs::remove(d + ext);
   }
 }
@@ -612,7 +613,7 @@ TEST_CASE("a killed rank stops the others within the timeout, naming it, and --n
     for (pid_t p : ranks) CHECK((::kill(p, 0) != 0 && errno == ESRCH));
     ::prctl(PR_SET_CHILD_SUBREAPER, 0);
   }
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
   for (const char* ext : {".json", ".0.log", ".1.log", ".launcher.log"}) fs::remove(dir + ext);
 }
 
@@ -633,6 +634,6 @@ TEST_CASE("a rank that fails on its own error stops the others, which name it an
   CHECK(!exited_ok(s1));
   CHECK_THAT(log1, Catch::Contains("rank 1's settings differ from rank 0's") && Catch::Contains("\"steps\" = 960"));
   CHECK_THAT(log0, Catch::Contains("rank 1 failed") && Catch::Contains("settings differ"));
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
   for (const char* ext : {".json", ".0.log", ".1.log"}) fs::remove(dir + ext);
 }

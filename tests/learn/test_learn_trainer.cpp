@@ -23,12 +23,13 @@ namespace fs = std::filesystem;
 
 using hexnav::learn::test::metrics_without_timing;
 using hexnav::learn::test::read_text;
+using hexnav::learn::test::remove_folder;
 
 namespace {
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("hexnav-learn-test-" + name + "-" + std::to_string(::getpid()));
-  hexnav::learn::test::remove_folder(p);
+  remove_folder(p);
   return p.string();
 }
 
@@ -103,8 +104,8 @@ TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][tra
     CHECK(int64_t(fs::file_size(entry.path())) <= kMaxCheckpointFileBytes);
   }
   CHECK(ca.size() <= 3);
-  hexnav::learn::test::remove_folder(a);
-  hexnav::learn::test::remove_folder(b);
+  remove_folder(a);
+  remove_folder(b);
 }
 
 TEST_CASE("n-step returns change the critic's targets, and their settings are checked", "[learn][trainer][nstep]") {
@@ -121,8 +122,8 @@ TEST_CASE("n-step returns change the critic's targets, and their settings are ch
   // the same seed, so the same initial networks, warm-up and draws: only the targets differ
   CHECK(read_checkpoint(ca.back()).at("agent") != read_checkpoint(cb.back()).at("agent"));
   CHECK(train_config_from_json(train_config_json(four)).n_step == 4);
-  hexnav::learn::test::remove_folder(a);
-  hexnav::learn::test::remove_folder(b);
+  remove_folder(a);
+  remove_folder(b);
 
   TrainConfig c = tiny(fresh_dir("settings"));
   c.n_step = 0;
@@ -156,7 +157,7 @@ TEST_CASE("a diverging run stops naming the update and keeps its last good check
   const auto kept = list_checkpoints(dir + "/checkpoints");
   REQUIRE(!kept.empty());  // the one written during warm-up, before any update
   CHECK_NOTHROW(read_checkpoint(kept.back()));
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
 }
 
 TEST_CASE("an unusable output folder is an error before training", "[learn][trainer][faults]") {
@@ -211,7 +212,7 @@ TEST_CASE("kill -9 at random moments always resumes from the newest complete che
   REQUIRE(!list_checkpoints(dir + "/checkpoints").empty());
   const TrainResult r = resume(dir);
   CHECK(r.env_steps == 800);
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
   fs::remove(dir + ".json");
 }
 
@@ -233,15 +234,13 @@ TEST_CASE("remove_tree removes a folder tree without following its links", "[lea
   const std::string through_file = (outside / "kept" / "below").string();
   const std::string failed = remove_tree(through_file);
   CHECK(failed.find(through_file) != std::string::npos);
-  hexnav::learn::test::remove_folder(outside);
+  remove_folder(outside);
 }
 
 TEST_CASE("pruning keeps the newest checkpoints and removes the others with their parts", "[learn][trainer][files]") {
   const fs::path dir = fresh_dir("prune");
   for (int step : {100, 200, 300, 400}) {
-    char name[32];
-    std::snprintf(name, sizeof name, "step-%012d", step);
-    write_checkpoint((dir / name).string(), {{"agent", std::vector<uint8_t>(10, uint8_t(step))}});
+    write_checkpoint((dir / checkpoint_folder_name(step)).string(), {{"agent", std::vector<uint8_t>(10, uint8_t(step))}});
   }
   prune_checkpoints(dir.string(), 2);
   const std::vector<std::string> kept = list_checkpoints(dir.string());
@@ -250,5 +249,5 @@ TEST_CASE("pruning keeps the newest checkpoints and removes the others with thei
   CHECK(fs::path(kept[1]).filename() == "step-000000000400");
   CHECK(read_checkpoint(kept[1]).at("agent") == std::vector<uint8_t>(10, uint8_t(400 % 256)));
   CHECK(!fs::exists(dir / "step-000000000100"));
-  hexnav::learn::test::remove_folder(dir);
+  remove_folder(dir);
 }
