@@ -133,6 +133,7 @@ class CudaBatchEnv final : public BatchEnv {
     int sm_count = 0;
     HEXNAV_CUDA_CHECK(cudaDeviceGetAttribute(&sm_count, cudaDevAttrMultiProcessorCount, m_device));
     m_st.reset_blocks = reset_blocks_for(int32_t(B), sm_count);
+    m_st.step_min_blocks = step_min_blocks_for(int32_t(B), sm_count);
     m_st.reset_group_warps = reset_group_warps_from_environment();
     m_scratch.emplace_back(size_t(m_pool.size()));
     m_st.slot_used = m_scratch.back().as<uint8_t>();

@@ -19,8 +19,9 @@ void launch_env_step(const EnvArrays& s, const float* d_actions, const DevicePoo
   launch_kernel_overlapped("check_actions_kernel", check_actions_kernel, dim3(blocks_for(int64_t(B) * 2)),
                            dim3(kThreadsPerBlock), 0, stream, d_actions, int64_t(B) * 2, st.bad_action, s, B,
                            pool.size, st.bad_state);
-  launch_kernel_overlapped("step_envs_kernel", step_envs_kernel, dim3(unsigned(step_blocks_for(B))),
-                           dim3(kStepThreads), 0, stream, s, reinterpret_cast<const Vec2*>(d_actions), pool, sp, st, B);
+  launch_kernel_overlapped("step_envs_kernel", st.step_min_blocks == 1 ? step_envs_kernel<1> : step_envs_kernel<3>,
+                           dim3(unsigned(step_blocks_for(B))), dim3(kStepThreads), 0, stream, s,
+                           reinterpret_cast<const Vec2*>(d_actions), pool, sp, st, B);
   launch_kernel_overlapped("reset_envs_kernel", reset_envs_kernel, dim3(unsigned(st.reset_blocks)),
                            dim3(kResetThreads), 0, stream, s, pool, sp, st, /*first=*/0);
 }

@@ -49,6 +49,7 @@ struct StepDeviceState {
   uint8_t* slot_used = nullptr;       // [pool size] 1 once an episode started on the slot
   int64_t* totals = nullptr;          // [kStepTotals] counters since reset (finish_step_bookkeeping)
   int32_t reset_blocks = 1;           // grid of the reset kernel (host value)
+  int32_t step_min_blocks = 1;        // the step kernel's build, step_min_blocks_for (host value)
   int32_t reset_group_warps = 0;      // warps per reset: 0 sized per step (reset_group_warps), else 1, 2 or 4
 };
 
@@ -65,6 +66,13 @@ struct DevicePool {
 // (one thread each).
 constexpr int32_t kStepThreads = 256;
 inline int32_t step_blocks_for(int32_t B) { return (B + kStepThreads - 1) / kStepThreads; }
+// The step kernel's build for B environments on `sm_count` multiprocessors
+// (env_step_kernel.cuh): no register cap (two blocks per SM) while the grid
+// fits one wave of them, else 3 blocks per SM (fewer registers, more
+// blocks resident).
+inline int32_t step_min_blocks_for(int32_t B, int32_t sm_count) {
+  return step_blocks_for(B) <= 2 * sm_count ? 1 : 3;
+}
 
 // Blocks of the reset kernel for B environments on a device with `sm_count`
 // multiprocessors: a warp per environment at most, and no more blocks than

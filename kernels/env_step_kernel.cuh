@@ -161,8 +161,15 @@ __device__ inline int32_t gather_resets(const StepDeviceState& st, int32_t block
 // the last block to finish gathers the lists into reset_list and finishes
 // the step (the curriculum, the pool head, the host's copy of the action
 // flag), so a step is three launches: check, this, resets.
-__global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, const Vec2* actions, DevicePool pool,
-                                                                  StepParams sp, StepDeviceState st, int32_t B) {
+//
+// Two builds of one kernel (env_step.h, step_min_blocks_for): MinBlocks = 1
+// keeps every value in registers (92, two blocks per SM), for grids of at
+// most one wave; MinBlocks = 3 caps the registers at 80 (a 44-byte spill),
+// which fits a third block per SM and wins where the grid is many waves.
+template <int MinBlocks>
+__global__ void __launch_bounds__(kStepThreads, MinBlocks) step_envs_kernel(EnvArrays s, const Vec2* actions,
+                                                                            DevicePool pool, StepParams sp,
+                                                                            StepDeviceState st, int32_t B) {
   __shared__ int32_t warp_counts[kStepThreads / kWarpSize];
   __shared__ bool last_block;
   const int32_t e = int32_t(blockIdx.x) * kStepThreads + int32_t(threadIdx.x);
@@ -172,10 +179,15 @@ __global__ void __launch_bounds__(kStepThreads) step_envs_kernel(EnvArrays s, co
   // refused step (a bad action or state): nothing moves, nothing finishes.
   // The flags were set by check_actions_kernel's atomics: read from L2. An
   // environment whose slot is not a pool slot is never stepped, whatever
-  // the flag says (the state may have been written after the check).
-  const bool refused = __ldcg(st.bad_action) != INT32_MAX || __ldcg(st.bad_state) != ~0ull;
+  // the flag says (the state may have been written after the check). The
+  // two flags and the slot are loaded side by side: one memory latency
+  // before the step's own loads, not three in a row.
+  const int32_t bad_action = __ldcg(st.bad_action);
+  const unsigned long long bad_state = __ldcg(st.bad_state);
+  const int32_t slot = e < B ? s.map_slot[e] : -1;
+  const bool refused = (bad_action != INT32_MAX) | (bad_state != ~0ull);
   bool done = false;
-  if (e < B && !refused && is_map_slot(s.map_slot[e], pool.size)) {
+  if (!refused && is_map_slot(slot, pool.size)) {
     const Outcome o = step_env(s, e, actions[e], sp, GridBlocked{pool.maps});
     done = is_finished(o);
     if (o == Outcome::success) atomicAdd(st.step_successes, 1);
