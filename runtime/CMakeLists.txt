@@ -120,6 +120,9 @@ if(HEXNAV_TORCH)
   message(STATUS "hexnav: data-parallel training (c10d): ${_hexnav_c10d_status}")
   if(TARGET torch_cuda)  # a CUDA LibTorch: each rank binds its GPU (c10::cuda::set_device)
     target_compile_definitions(hexnav_learn PRIVATE HEXNAV_TORCH_CUDA)
+    if(HEXNAV_CUDA)  # the learner's fused kernels (kernels/segment_attention.cu) for CUDA tensors
+      target_compile_definitions(hexnav_learn PRIVATE HEXNAV_LEARN_CUDA_KERNELS)
+    endif()
   endif()
 endif()
 

@@ -7,6 +7,7 @@
 #include <torch/nn/init.h>
 
 #include "learn/mlp.h"
+#include "learn/segment_attention.h"
 
 namespace hexnav::learn {
 
@@ -90,6 +91,15 @@ torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torc
   return m_out(o.transpose(1, 2).reshape({B, L, D}));          // [B, L, D]
 }
 
+torch::Tensor MultiHeadAttentionImpl::forward_segments(const torch::Tensor& x, const torch::Tensor& y,
+                                                       const torch::Tensor& offsets) {
+  const int64_t L = x.size(0), T = y.size(0), D = x.size(1), d_head = D / m_heads, C = offsets.size(0) - 1;
+  torch::Tensor q = m_q(x).view({L, m_heads, d_head}), k = m_k(y).view({T, m_heads, d_head}),
+                v = m_v(y).view({T, m_heads, d_head});
+  torch::Tensor o = segment_attention(q, k, v, offsets, 1.0 / std::sqrt(double(d_head)));  // [C, L, H, d_head]
+  return m_out(o.view({C, L, D}));                                                          // [C, L, D]
+}
+
 AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation act) : m_act(act) {
   m_attention = register_module("attention", MultiHeadAttention(width, heads));
   m_norm_attention = register_module("norm_attention", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
@@ -99,8 +109,17 @@ AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation 
 
 torch::Tensor AttentionBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& y,
                                           const torch::Tensor& key_valid) {
-  torch::Tensor h = m_norm_attention(x + m_attention(x, y, key_valid));  // [B, L, D]
-  return m_norm_output(h + activate(m_feed_forward(h), m_act));        // [B, L, D]
+  return finish(x, m_attention(x, y, key_valid));  // [B, L, D]
+}
+
+torch::Tensor AttentionBlockImpl::forward_segments(const torch::Tensor& x, const torch::Tensor& y,
+                                                   const torch::Tensor& offsets) {
+  return finish(x, m_attention->forward_segments(x, y, offsets));  // [C, L, D], x broadcast over the segments
+}
+
+torch::Tensor AttentionBlockImpl::finish(const torch::Tensor& x, const torch::Tensor& attended) {
+  torch::Tensor h = m_norm_attention(x + attended);               // [B, L, D]
+  return m_norm_output(h + activate(m_feed_forward(h), m_act));  // [B, L, D]
 }
 
 torch::Tensor make_learned_tokens(int64_t count, int64_t width) {
@@ -117,6 +136,10 @@ PoolingAttentionImpl::PoolingAttentionImpl(int64_t width, int64_t heads, int64_t
 torch::Tensor PoolingAttentionImpl::forward(const torch::Tensor& z, const torch::Tensor& valid) {
   torch::Tensor s = m_seeds.unsqueeze(0).expand({z.size(0), m_seeds.size(0), m_seeds.size(1)});  // [B, k, D]
   return m_block(s, z, valid);                                                                   // [B, k, D]
+}
+
+torch::Tensor PoolingAttentionImpl::forward_segments(const torch::Tensor& z, const torch::Tensor& offsets) {
+  return m_block->forward_segments(m_seeds, z, offsets);  // [C, k, D]
 }
 
 std::pair<torch::Tensor, torch::Tensor> prepend_token(const torch::Tensor& token, const torch::Tensor& tokens,

@@ -30,6 +30,12 @@ class MultiHeadAttentionImpl : public torch::nn::Module {
   // x [B, L, D] queries, y [B, S, D] keys and values, key_valid [B, S] bool
   // (true = attend) -> [B, L, D].
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+  // One set of queries x [L, D] over each segment of the packed tokens
+  // y [T, D] (offsets [C + 1] int64, learn/segment_attention.h), through the
+  // fused segment attention -> [C, L, D]; equals forward(x expanded to C
+  // rows, each segment's tokens as keys) with an empty segment's keys all
+  // invalid.
+  torch::Tensor forward_segments(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& offsets);
 
  private:
   int64_t m_heads;
@@ -45,8 +51,11 @@ class AttentionBlockImpl : public torch::nn::Module {
   AttentionBlockImpl(int64_t width, int64_t heads, Activation act);
   // x [B, L, D], y [B, S, D], key_valid [B, S] bool (true = attend) -> [B, L, D].
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+  // x [L, D] shared by every segment, y [T, D] packed, offsets [C + 1] -> [C, L, D].
+  torch::Tensor forward_segments(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& offsets);
 
  private:
+  torch::Tensor finish(const torch::Tensor& x, const torch::Tensor& attended);  // LN(H + rFF(H)), H = LN(x + attended)
   Activation m_act;
   MultiHeadAttention m_attention{nullptr};
   torch::nn::LayerNorm m_norm_attention{nullptr};
@@ -63,6 +72,10 @@ class PoolingAttentionImpl : public torch::nn::Module {
   // z [B, S, D] set, valid [B, S] bool (true = element present) -> [B, k, D].
   // An empty set gives LN(LN(S) + rFF(LN(S))): the seeds alone, finite.
   torch::Tensor forward(const torch::Tensor& z, const torch::Tensor& valid);
+  // The PMA of each segment of the packed set z [T, D] (offsets [C + 1]
+  // int64, learn/segment_attention.h) -> [C, k, D]: forward's result for
+  // each segment as a set, the seeds projected once for all of them.
+  torch::Tensor forward_segments(const torch::Tensor& z, const torch::Tensor& offsets);
 
  private:
   torch::Tensor m_seeds;  // [k, D]

@@ -1,5 +1,7 @@
 #include "learn/device_adam.h"
 
+#include <cmath>
+
 #include <torch/torch.h>
 
 namespace hexnav::learn {
@@ -19,17 +21,19 @@ DeviceAdam::DeviceAdam(std::vector<torch::Tensor> params, double lr, double beta
   m_flat_gradients = torch::zeros({total}, options);
   m_exp_avg = torch::zeros({total}, options);
   m_exp_avg_sq = torch::zeros({total}, options);
-  m_step = torch::zeros({}, options.dtype(torch::kFloat64));
+  m_step = torch::zeros({}, options);
   adopt_parameters();
 }
 
-void DeviceAdam::adopt_parameters() {
+void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat, torch::Tensor* flat_gradients) {
   torch::NoGradGuard no_grad;
   int64_t offset = 0;
-  for (auto& p : m_params) {
+  for (auto& p : params) {
     const int64_t n = p.numel();
+    TORCH_CHECK(offset + n <= flat.numel(), "flatten_parameters: the parameters hold more than the buffer's ",
+                flat.numel(), " values");
     torch::Tensor values = p.detach().contiguous().view({-1});
-    m_flat_parameters.narrow(0, offset, n).copy_(values);
+    flat.narrow(0, offset, n).copy_(values);
     std::vector<int64_t> sizes = p.sizes().vec();
     std::vector<int64_t> strides(sizes.size());
     int64_t stride = 1;
@@ -37,20 +41,31 @@ void DeviceAdam::adopt_parameters() {
       strides[d] = stride;
       stride *= sizes[d];
     }
-    p.set_(m_flat_parameters.storage(), m_flat_parameters.storage_offset() + offset, sizes, strides);
-    p.mutable_grad() = m_flat_gradients.narrow(0, offset, n).view(sizes);
+    p.set_(flat.storage(), flat.storage_offset() + offset, sizes, strides);
+    if (flat_gradients) p.mutable_grad() = flat_gradients->narrow(0, offset, n).view(sizes);
     offset += n;
   }
+  TORCH_CHECK(offset == flat.numel(), "flatten_parameters: ", offset, " parameter values for a buffer of ",
+              flat.numel());
 }
+
+void DeviceAdam::adopt_parameters() { flatten_parameters(m_params, m_flat_parameters, &m_flat_gradients); }
 
 void DeviceAdam::zero_grad() { m_flat_gradients.zero_(); }
 
 void DeviceAdam::step() {
   torch::NoGradGuard no_grad;
   m_step.add_(1.0);
-  torch::Tensor bias_correction1 = 1.0 - torch::pow(m_beta1, m_step);                // 0-d float64
-  torch::Tensor bias_correction2_sqrt = (1.0 - torch::pow(m_beta2, m_step)).sqrt();  // 0-d float64
-  torch::Tensor step_size = (m_lr / bias_correction1).to(torch::kFloat32);           // 0-d
+  if (m_flat_parameters.is_cuda()) {
+    // one kernel for the whole buffer; it reads the step and does not advance it
+    at::_fused_adam_({m_flat_parameters}, {m_flat_gradients}, {m_exp_avg}, {m_exp_avg_sq}, {}, {m_step}, m_lr,
+                     m_beta1, m_beta2, /*weight_decay=*/0.0, m_eps, /*amsgrad=*/false, /*maximize=*/false, {}, {});
+    return;
+  }
+  const torch::Tensor step = m_step.to(torch::kFloat64);
+  torch::Tensor bias_correction1 = 1.0 - torch::pow(m_beta1, step);                // 0-d float64
+  torch::Tensor bias_correction2_sqrt = (1.0 - torch::pow(m_beta2, step)).sqrt();  // 0-d float64
+  torch::Tensor step_size = (m_lr / bias_correction1).to(torch::kFloat32);         // 0-d
   const torch::Tensor& g = m_flat_gradients;
   m_exp_avg.mul_(m_beta1).add_(g, 1.0 - m_beta1);
   m_exp_avg_sq.mul_(m_beta2).addcmul_(g, g, 1.0 - m_beta2);
@@ -72,6 +87,12 @@ void DeviceAdam::load(torch::serialize::InputArchive& archive) {
     archive.read(key, value);
     TORCH_CHECK(value.sizes() == target->sizes(), "DeviceAdam::load: '", key, "' has shape ", value.sizes(),
                 ", this optimiser's is ", target->sizes());
+    if (target == &m_step) {
+      const double steps = value.to(torch::kFloat64).item<double>();
+      TORCH_CHECK(steps >= 0 && steps <= double(1 << 24) && steps == std::floor(steps), "DeviceAdam::load: the step ",
+                  "count ", steps, " is not a whole number from 0 to 2^24 (float32's exact integers, which the fused ",
+                  "Adam kernel reads)");
+    }
     target->copy_(value);
   }
 }

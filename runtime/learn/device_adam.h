@@ -14,6 +14,13 @@
 
 namespace hexnav::learn {
 
+// Copies the values of `params` (float32, one device) into `flat` [P] and
+// re-points each parameter into it (and, where `flat_gradients` is given,
+// each .grad() into that buffer), in order: one buffer that one kernel can
+// update and one collective can reduce.
+void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat,
+                        torch::Tensor* flat_gradients = nullptr);
+
 class DeviceAdam {
  public:
   // params: float32 leaf tensors on one device, each used once; lr, betas and
@@ -24,7 +31,9 @@ class DeviceAdam {
   // Zeroes the flat gradient buffer (every parameter's .grad() is a view of it).
   void zero_grad();
   // One Adam step from the gradients in the flat buffer. No host reads, no
-  // allocation that depends on values: capturable.
+  // allocation that depends on values: capturable. On CUDA it is
+  // LibTorch's fused Adam (one kernel, at::_fused_adam_) on the flat
+  // buffers; on the CPU the same maths in tensor ops.
   void step();
 
   // After something replaced the parameters' storage (Module::load does):
@@ -32,13 +41,16 @@ class DeviceAdam {
   void adopt_parameters();
 
   // The state (moments, step count), not the parameters; load copies into
-  // the existing buffers, so a captured graph keeps reading them.
+  // the existing buffers, so a captured graph keeps reading them. The step
+  // count is float32 (what the fused kernel reads); a checkpoint's float64
+  // count (hexnav before issue 31) loads, and one beyond float32's exact
+  // integers (2^24) is refused with its value.
   void save(torch::serialize::OutputArchive& archive) const;
   void load(torch::serialize::InputArchive& archive);
 
   torch::Tensor& flat_parameters() { return m_flat_parameters; }  // [P] float32
   torch::Tensor& flat_gradients() { return m_flat_gradients; }    // [P] float32
-  const torch::Tensor& step_count() const { return m_step; }      // 0-d float64, on the device
+  const torch::Tensor& step_count() const { return m_step; }      // 0-d float32, on the device
   int64_t size() const { return m_flat_parameters.numel(); }
 
  private:
@@ -48,7 +60,7 @@ class DeviceAdam {
   torch::Tensor m_flat_gradients;   // [P]
   torch::Tensor m_exp_avg;          // [P] first moment
   torch::Tensor m_exp_avg_sq;       // [P] second moment
-  torch::Tensor m_step;             // 0-d float64, steps taken
+  torch::Tensor m_step;             // 0-d float32, steps taken
 };
 
 }  // namespace hexnav::learn

@@ -19,6 +19,7 @@ ObsBatch map_fields(const ObsBatch& obs, Fn&& fn) {
   out.global = f(obs.global);
   out.local = f(obs.local);
   out.nav = f(obs.nav);
+  out.tokens_per_observation = obs.tokens_per_observation;
   return out;
 }
 

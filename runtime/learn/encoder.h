@@ -32,6 +32,11 @@ struct ObsBatch {
   torch::Tensor local;      // [N, 4, P, P] float32, ego crop
   // every kind
   torch::Tensor nav;        // [N, 7] float32, navigation vector
+  // How HEX-PMA's packed triangle tokens are pooled (learn/packing.h): 0 =
+  // exactly the occupied slots (a count read on the host: eager only); > 0 =
+  // a fixed pool of N x this many tokens (static shapes, capturable; where
+  // the batch holds more, the lowest-ranked triangles are dropped).
+  int64_t tokens_per_observation = 0;
 
   int64_t batch_size() const { return nav.size(0); }
   // Every defined field moved to `device` (a copy only where it is elsewhere).

@@ -4,9 +4,11 @@
 // DeviceAdam steps and the Polyak update are captured once and replayed,
 // one launch instead of some thousands. Its inputs (batch and noise) are
 // copied into static tensors the graph reads; its UpdateStats are static
-// tensors the graph writes, valid until the next call. The agent must be
-// built with ModelConfig::pack_slots off (a capture reads nothing on the
-// host) and without a gradient reducer (the collectives stay eager).
+// tensors the graph writes, valid until the next call. A capture reads
+// nothing on the host: the agent's encoders must be dense
+// (ModelConfig::pack_slots off) or HEX-PMA's packed tokens in a fixed pool
+// (ModelConfig::update_token_capacity > 0), and it has no gradient reducer
+// (the collectives stay eager).
 // Replays compute what SacAgent::update computes eagerly, on the same noise.
 #include <memory>
 
@@ -16,6 +18,10 @@ namespace hexnav::learn {
 
 // Whether this build can capture (hexnav_learn built against a CUDA LibTorch).
 bool cuda_graphs_built();
+
+// Whether `agent`'s packed update has static shapes (HEX-PMA with
+// ModelConfig::update_token_capacity > 0).
+bool static_token_pool(const SacAgent& agent);
 
 class GraphedUpdate {
  public:

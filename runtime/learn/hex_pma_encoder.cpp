@@ -30,19 +30,22 @@ class HexPmaEncoder : public Encoder {
   torch::Tensor forward(const ObsBatch& obs) override {
     const int64_t N = obs.nav.size(0), M = m_config.M, K = m_config.K_cell, D = m_config.d_model;
     const int64_t S_tri = m_config.hex_pma_tri_seeds;
-    torch::Tensor tri_valid = obs.tri_mask.to(torch::kBool).reshape({N * M, K});      // [N*M, K]
-    torch::Tensor cell_valid = obs.cell_mask.to(torch::kBool);                        // [N, M]
+    torch::Tensor tri_valid = obs.tri_mask.to(torch::kBool);                           // [N, M, K]
+    torch::Tensor cell_valid = obs.cell_mask.to(torch::kBool);                         // [N, M]
 
-    torch::Tensor cells;                                                              // [N, M, S_tri, D]
+    torch::Tensor cells;                                                               // [N, M, S_tri, D]
     if (m_config.pack_slots) {
-      // the per-cell networks on occupied cells and their triangles only;
-      // an empty cell's PMA output is masked in the grid PMA, so zero
-      const PackedCells p = pack_hex_cells(obs.E, cell_valid, tri_valid, D,
-                                           [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); });
-      cells = scatter_rows(m_cell_pma(p.tokens, p.tri_valid), p.index, N * M).view({N, M, S_tri, D});
+      // the triangle encoder on the occupied slots only, and each cell's PMA
+      // over its own tokens in one fused attention (an empty cell's output
+      // is the dense one's, and masked in the grid PMA)
+      const int64_t capacity =
+          obs.tokens_per_observation > 0 ? N * obs.tokens_per_observation : occupied_slots(tri_valid);
+      const PackedTokens p = pack_tokens(obs.E, tri_valid, capacity);
+      torch::Tensor tokens = m_triangle_encoder(p.features);                           // [capacity, D]
+      cells = m_cell_pma->forward_segments(tokens, p.offsets).view({N, M, S_tri, D});
     } else {
-      torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});        // [N*M, K, D]
-      cells = m_cell_pma(tokens, tri_valid).view({N, M, S_tri, D});
+      torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});         // [N*M, K, D]
+      cells = m_cell_pma(tokens, tri_valid.reshape({N * M, K})).view({N, M, S_tri, D});
     }
     cells = cells + m_center_encoder(obs.centers).unsqueeze(2);                       // [N, M, S_tri, D]
     torch::Tensor grid_valid = cell_valid.unsqueeze(2).expand({N, M, S_tri}).reshape({N, M * S_tri});

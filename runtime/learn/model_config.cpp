@@ -143,6 +143,10 @@ void validate(const ModelConfig& c) {
   divides("hex_cross_heads", c.hex_cross_heads);
   divides("tf_heads", c.tf_heads);
   divides("tf_cross_heads", c.tf_cross_heads);
+  if (c.update_token_capacity < 0 || c.update_token_capacity > c.M * c.K_cell)
+    throw std::invalid_argument("ModelConfig.update_token_capacity = " + std::to_string(c.update_token_capacity) +
+                                " must be 0 (exact) or 1 to M x K_cell = " + std::to_string(c.M * c.K_cell) +
+                                " tokens per observation");
 }
 
 }  // namespace hexnav::learn

@@ -60,7 +60,12 @@ struct ModelConfig {
 
   // ---- how the encoders compute (not a size: the results are the same) ----
   bool pack_slots = true;  // per-slot networks on occupied triangle slots and cells only (learn/packing.h);
-                           // false: dense over every slot (what a captured CUDA graph needs)
+                           // false: dense over every slot
+  int64_t update_token_capacity = 0;  // HEX-PMA, packed: triangle tokens per observation that an update's
+                                      // batch pools (ObsBatch::tokens_per_observation); 0 = exactly the
+                                      // occupied ones (read on the host). > 0: static shapes, so a CUDA graph
+                                      // captures the packed update; overflow is dropped and counted.
+                                      // Acting and evaluation always pack exactly.
 
   // ---- shared widths ----
   int64_t h_width = 256;  // width of the encoder output h (the mixing MLP's width)

@@ -5,6 +5,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
+#include "learn/packing.h"
 #include "tensors/torch_tensors.h"
 
 namespace hexnav::learn {
@@ -168,11 +169,23 @@ SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& 
     for (size_t i = 0; i < target.size(); ++i) target[i].copy_(online[i]);
   }
   for (auto& p : m_target_critic->parameters()) p.set_requires_grad(false);
+
   m_log_alpha = torch::full({}, std::log(sac.initial_alpha), torch::TensorOptions().device(device)).requires_grad_(true);
   m_generator = make_sampling_generator(device, sac.seed);
   m_actor_optimizer = std::make_unique<DeviceAdam>(m_actor->parameters(), sac.actor_lr);
   m_critic_optimizer = std::make_unique<DeviceAdam>(m_critic->parameters(), sac.critic_lr);
   m_alpha_optimizer = std::make_unique<DeviceAdam>(std::vector<torch::Tensor>{m_log_alpha}, sac.alpha_lr);
+  m_target_flat = torch::zeros({m_critic_optimizer->size()}, torch::TensorOptions().device(m_device));
+  adopt_target_parameters();
+}
+
+void SacAgent::adopt_target_parameters() {
+  std::vector<torch::Tensor> target = m_target_critic->parameters();
+  flatten_parameters(target, m_target_flat);
+}
+
+void SacAgent::mark(const char* phase) {
+  if (m_phase_marker) m_phase_marker(phase);
 }
 
 torch::Tensor SacAgent::standard_normal(int64_t rows) {
@@ -181,6 +194,16 @@ torch::Tensor SacAgent::standard_normal(int64_t rows) {
 
 void SacAgent::reduce_gradients(DeviceAdam& optimizer) {
   if (m_reduce_gradients) m_reduce_gradients(optimizer.flat_gradients());
+}
+
+torch::Tensor SacAgent::dropped_triangles(const Batch& batch) const {
+  const int64_t per_observation = m_model.update_token_capacity;
+  const bool pooled = m_kind == EncoderKind::hex_pma && m_model.pack_slots && per_observation > 0;
+  if (!pooled) return torch::zeros({}, torch::TensorOptions().device(m_device).dtype(torch::kFloat32));
+  torch::Tensor dropped = torch::zeros({}, torch::TensorOptions().device(m_device).dtype(torch::kInt64));
+  for (const ObsBatch* o : {&batch.obs, &batch.next_obs})
+    dropped = dropped + dropped_slots(o->tri_mask.to(torch::kBool), o->batch_size() * per_observation);
+  return dropped.to(torch::kFloat32);
 }
 
 UpdateNoise SacAgent::draw_noise(int64_t rows) {
@@ -216,7 +239,12 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   check_obs_batch(batch.next_obs, m_kind, m_model);
   TORCH_CHECK(batch.obs.batch_size() == N && batch.next_obs.batch_size() == N, "Batch: obs has ",
               batch.obs.batch_size(), " rows and next_obs ", batch.next_obs.batch_size(), " for ", N, " actions");
+  // HEX-PMA's packed passes pool the batch's tokens at the update's capacity
+  Batch pooled = batch;
+  pooled.obs.tokens_per_observation = pooled.next_obs.tokens_per_observation = m_model.update_token_capacity;
+  const Batch& b = pooled;
   UpdateStats stats;
+  stats.dropped_triangles = dropped_triangles(b);
   torch::Tensor alpha = m_log_alpha.exp().detach();  // 0-d
   stats.alpha = alpha;
 
@@ -224,17 +252,22 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor next_q_value;  // [N]
   {
     torch::NoGradGuard no_grad;
-    PolicySample next = m_actor->sample(batch.next_obs, noise.next);
-    auto [qf1_next_target, qf2_next_target] = m_target_critic->forward(batch.next_obs, next.action);
-    next_q_value = soft_q_target(batch.reward, batch.terminated, batch.discount, qf1_next_target, qf2_next_target,
+    PolicySample next = m_actor->sample(b.next_obs, noise.next);
+    auto [qf1_next_target, qf2_next_target] = m_target_critic->forward(b.next_obs, next.action);
+    next_q_value = soft_q_target(b.reward, b.terminated, b.discount, qf1_next_target, qf2_next_target,
                                  alpha, next.log_prob);
   }
-  auto [qf1_a_values, qf2_a_values] = m_critic->forward(batch.obs, batch.action);
+  mark("target");
+  auto [qf1_a_values, qf2_a_values] = m_critic->forward(b.obs, b.action);
   torch::Tensor qf_loss = critic_loss(qf1_a_values, qf2_a_values, next_q_value);
+  mark("critic_forward");
   m_critic_optimizer->zero_grad();
   qf_loss.backward();
+  mark("critic_backward");
   reduce_gradients(*m_critic_optimizer);
+  mark("critic_reduce");
   m_critic_optimizer->step();
+  mark("critic_step");
   stats.critic_loss = qf_loss.detach();
   stats.q1 = qf1_a_values.detach().mean();
   stats.q2 = qf2_a_values.detach().mean();
@@ -242,18 +275,22 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   // Actor step. The critic's encoding needs no gradient: only the action
   // path carries the actor's gradient (the critic's own gradients from this
   // backward are cleared by the next critic step's zero_grad).
-  PolicySample pi = m_actor->sample(batch.obs, noise.actor);
+  PolicySample pi = m_actor->sample(b.obs, noise.actor);
   torch::Tensor critic_h;
   {
     torch::NoGradGuard no_grad;
-    critic_h = m_critic->encoder->forward(batch.obs);
+    critic_h = m_critic->encoder->forward(b.obs);
   }
   auto [qf1_pi, qf2_pi] = m_critic->heads(critic_h, pi.action);
   torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
+  mark("actor_forward");
   m_actor_optimizer->zero_grad();
   policy_loss.backward();
+  mark("actor_backward");
   reduce_gradients(*m_actor_optimizer);
+  mark("actor_reduce");
   m_actor_optimizer->step();
+  mark("actor_step");
   stats.actor_loss = policy_loss.detach();
   stats.entropy = -pi.log_prob.detach().mean();
 
@@ -261,7 +298,7 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor log_pi;
   {
     torch::NoGradGuard no_grad;
-    log_pi = m_actor->sample(batch.obs, noise.temperature).log_prob;
+    log_pi = m_actor->sample(b.obs, noise.temperature).log_prob;
   }
   torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
   m_alpha_optimizer->zero_grad();
@@ -269,9 +306,11 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   reduce_gradients(*m_alpha_optimizer);
   m_alpha_optimizer->step();
   stats.temperature_loss = alpha_loss.detach();
+  mark("temperature");
 
-  // Target critics (encoder included).
-  polyak_update(m_target_critic->parameters(), m_critic->parameters(), m_sac.tau);
+  // Target critics (encoder included), flat buffer to flat buffer.
+  polyak_update({m_target_flat}, {m_critic_optimizer->flat_parameters()}, m_sac.tau);
+  mark("polyak");
   return stats;
 }
 
@@ -302,6 +341,7 @@ void SacAgent::load(torch::serialize::InputArchive& archive) {
   m_actor_optimizer->adopt_parameters();
   m_critic_optimizer->adopt_parameters();
   read_module(archive, "target_critic", *m_target_critic);
+  adopt_target_parameters();
   torch::Tensor log_alpha;
   archive.read("log_alpha", log_alpha);
   {

@@ -163,6 +163,8 @@ struct UpdateStats {
   torch::Tensor entropy;           // -mean(log pi) of the actor step's sample
   torch::Tensor q1;                // mean Q1(s, a) of the batch
   torch::Tensor q2;                // mean Q2(s, a) of the batch
+  torch::Tensor dropped_triangles; // occupied triangle slots of x and x' that HEX-PMA's token pool
+                                   // (ModelConfig::update_token_capacity) had no room for; 0 otherwise
 };
 
 // The three [N, A] standard normal draws of one update, in the order the
@@ -187,7 +189,8 @@ class SacAgent {
   // Checks the batch's shapes (check_obs_batch; c10::Error naming the field).
   UpdateStats update(const Batch& batch);
   // The same update with the noise given. No host reads, no random draws and
-  // no value-dependent shapes (with ModelConfig::pack_slots off): on CUDA it
+  // no value-dependent shapes (dense slots, or HEX-PMA's packed tokens with
+  // ModelConfig::update_token_capacity set): on CUDA it
   // is captured in a CUDA graph and replayed (GraphedUpdate), with batch and
   // noise tensors that stay in place.
   UpdateStats update(const Batch& batch, const UpdateNoise& noise);
@@ -201,6 +204,13 @@ class SacAgent {
   void set_gradient_reducer(std::function<void(torch::Tensor& flat_gradients)> reducer) {
     m_reduce_gradients = std::move(reducer);
   }
+
+  // Called at the end of each phase of update() with its name: "target",
+  // "critic_forward", "critic_backward", "critic_reduce", "critic_step",
+  // "actor_forward", "actor_backward", "actor_reduce", "actor_step",
+  // "temperature", "polyak" (the profile's CUDA events go here; perf/
+  // bench_learn.cpp). Empty: nothing is called. Not while capturing.
+  void set_phase_marker(std::function<void(const char* phase)> marker) { m_phase_marker = std::move(marker); }
 
   // The policy's action [N, A] for obs, without gradients: tanh(mean) when
   // deterministic (evaluation), else a sample from the agent's generator.
@@ -228,6 +238,9 @@ class SacAgent {
 
  private:
   torch::Tensor standard_normal(int64_t rows);  // [rows, A] from m_generator
+  torch::Tensor dropped_triangles(const Batch& batch) const;  // UpdateStats::dropped_triangles, 0-d float32
+  void adopt_target_parameters();  // the target critic's parameters into m_target_flat
+  void mark(const char* phase);
   void reduce_gradients(DeviceAdam& optimizer);
 
   EncoderKind m_kind;
@@ -243,6 +256,8 @@ class SacAgent {
   std::unique_ptr<DeviceAdam> m_critic_optimizer;  // critic: shared encoder and both Q heads
   std::unique_ptr<DeviceAdam> m_alpha_optimizer;   // [log_alpha]
   std::function<void(torch::Tensor&)> m_reduce_gradients;
+  std::function<void(const char*)> m_phase_marker;
+  torch::Tensor m_target_flat;  // [P] the target critic's parameters, laid out as the critic optimiser's
 };
 
 }  // namespace hexnav::learn

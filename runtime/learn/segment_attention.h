@@ -1,0 +1,30 @@
+#pragma once
+// The fused per-cell attention of HEX-PMA (issue 31): one shared set of
+// queries (the PMA's seeds, projected once) attends over each segment of a
+// packed token list (a cell's triangles), with an online softmax per
+// segment, in one kernel forward and one backward (CUDA:
+// kernels/segment_attention.cu; CPU: loops over the same per-row maths,
+// core/segment_attention.h). Nothing of the dense [cells, heads, seeds,
+// slots] score tensor is ever materialised, and no reduction uses atomics,
+// so a run repeats.
+#include <torch/types.h>
+
+namespace hexnav::learn {
+
+// softmax_t(scale q.k_t) v_t of every query over every segment:
+//   q        [L, H, D] float32   the queries, shared by every segment
+//   k, v     [T, H, D] float32   the tokens, segment by segment
+//   offsets  [C + 1] int64       segment c holds tokens offsets[c] .. offsets[c + 1] - 1 (ascending,
+//                                offsets[0] = 0, offsets[C] <= T; the tokens after offsets[C] belong to none)
+// returns    [C, L, H, D]        0 for an empty segment (it attends to nothing)
+// Differentiable in q, k and v (the tokens of no segment get zero
+// gradients). D must be 4, 8 or 16; all on one device (CPU or CUDA).
+torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                const torch::Tensor& offsets, double scale);
+
+// The same function in plain LibTorch ops over a dense [C, T] mask (memory
+// C x T x L x H: for tests), the twin the fused op is checked against.
+torch::Tensor segment_attention_reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                          const torch::Tensor& offsets, double scale);
+
+}  // namespace hexnav::learn
