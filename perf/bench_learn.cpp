@@ -5,7 +5,12 @@
 // training throughput those figures imply at a replay ratio; then the
 // forward time of the triangle encoders against the number of triangles.
 // Inputs are real observations of the simulator (forest and ruins).
+// Per HEX-PMA batch also the update's phases (CUDA events, eager) and the
+// device memory in use (cudaMemGetInfo: what NVML reports, the caching
+// allocator's reserve included) after each variant.
 //   hexnav_bench_learn [--device cuda|cpu] [--size paper|small] [--json FILE]
+//   hexnav_bench_learn --write-reference FILE [--size small] [--batch N]: a
+//     reference of one agent's first two updates for perf/torch_twin.py --check
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
@@ -26,10 +31,15 @@
 #include "learn/trainer.h"
 #include "tensors/torch_tensors.h"
 
+#include "learn/graphed_update.h"
+
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+#include <ATen/cuda/CUDAEvent.h>
 #include <ATen/cuda/CUDAGraph.h>
+#include <c10/cuda/CUDACachingAllocator.h>
 #include <c10/cuda/CUDAGuard.h>
 #include <c10/cuda/CUDAStream.h>
+#include <cuda_runtime_api.h>
 #endif
 
 using namespace hexnav;
@@ -96,6 +106,73 @@ Batch batch_of(const TrainConfig& c, torch::Device d) {
   return b;
 }
 
+// Device memory in use now, bytes (all processes: the machine is ours);
+// after release_cached_memory, what the variant that follows keeps.
+double device_bytes_in_use(torch::Device d) {
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+  if (!d.is_cuda()) return 0;
+  torch::cuda::synchronize();
+  size_t free_bytes = 0, total_bytes = 0;
+  if (cudaMemGetInfo(&free_bytes, &total_bytes) != cudaSuccess) return 0;
+  return double(total_bytes - free_bytes);
+#else
+  (void)d;
+  return 0;
+#endif
+}
+
+void release_cached_memory(torch::Device d) {
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+  if (d.is_cuda()) {
+    torch::cuda::synchronize();
+    c10::cuda::CUDACachingAllocator::emptyCache();
+  }
+#else
+  (void)d;
+#endif
+}
+
+// Milliseconds of each phase of one eager update (SacAgent::set_phase_marker),
+// medians over `updates` updates; empty where there are no CUDA events.
+std::vector<std::pair<std::string, double>> phase_ms(SacAgent& agent, const Batch& batch, torch::Device d,
+                                                     int updates) {
+  std::vector<std::pair<std::string, double>> out;
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+  if (!d.is_cuda()) return out;
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> samples;
+  for (int u = 0; u < updates + 2; ++u) {
+    std::vector<std::unique_ptr<at::cuda::CUDAEvent>> events;
+    std::vector<std::string> these;
+    events.push_back(std::make_unique<at::cuda::CUDAEvent>(cudaEventDefault));
+    events.back()->record();
+    agent.set_phase_marker([&](const char* phase) {
+      events.push_back(std::make_unique<at::cuda::CUDAEvent>(cudaEventDefault));
+      events.back()->record();
+      these.push_back(phase);
+    });
+    agent.update(batch);
+    agent.set_phase_marker({});
+    torch::cuda::synchronize();
+    if (u < 2) continue;  // warm-up
+    if (names.empty()) {
+      names = these;
+      samples.resize(names.size());
+    }
+    for (size_t i = 0; i + 1 < events.size() && i < names.size(); ++i)
+      samples[i].push_back(double(events[i]->elapsed_time(*events[i + 1])));
+  }
+  for (size_t i = 0; i < names.size(); ++i) {
+    std::vector<double>& v = samples[i];
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    out.push_back({names[i], v[v.size() / 2]});
+  }
+#else
+  (void)agent, (void)batch, (void)d, (void)updates;
+#endif
+  return out;
+}
+
 // One update replayed as a CUDA graph; 0 where LibTorch has no CUDA graphs.
 double graph_update_seconds(SacAgent& agent, Batch& batch, torch::Device d, double seconds) {
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -114,6 +191,67 @@ double graph_update_seconds(SacAgent& agent, Batch& batch, torch::Device d, doub
 #endif
 }
 
+// perf/torch_twin.py --check's input: one agent's initial state, a batch of
+// real observations with its noise, and what its first two updates (the
+// same batch and noise twice) returned.
+void write_reference(const std::string& path, EncoderKind kind, ModelSize size, int64_t rows, int64_t capacity,
+                     torch::Device d) {
+  ModelConfig m = model_config(size);
+  m.update_token_capacity = capacity;
+  torch::manual_seed(7);
+  SacAgent agent(kind, m, SacConfig{}, d);
+  TrainConfig c = run_of(kind, size, d.is_cuda() ? "cuda" : "cpu", int32_t(rows));
+  Batch batch = batch_of(c, d);
+  const UpdateNoise noise = agent.draw_noise(rows);
+  torch::serialize::OutputArchive out;
+  auto module = [&](const char* key, torch::nn::Module& mod) {
+    torch::serialize::OutputArchive sub;
+    mod.save(sub);
+    out.write(key, sub);
+  };
+  module("actor", *agent.actor());
+  module("critic", *agent.critic());
+  module("target_critic", *agent.target_critic());
+  out.write("log_alpha", agent.log_alpha().detach().cpu());
+  torch::serialize::OutputArchive b;
+  auto obs = [&](const std::string& prefix, const ObsBatch& o) {
+    b.write(prefix + "E", o.E.cpu());
+    b.write(prefix + "tri_mask", o.tri_mask.cpu());
+    b.write(prefix + "centers", o.centers.cpu());
+    b.write(prefix + "cell_mask", o.cell_mask.cpu());
+    b.write(prefix + "nav", o.nav.cpu());
+  };
+  obs("obs_", batch.obs);
+  obs("next_obs_", batch.next_obs);
+  b.write("action", batch.action.cpu());
+  b.write("reward", batch.reward.cpu());
+  b.write("terminated", batch.terminated.cpu());
+  b.write("discount", batch.discount.cpu());
+  b.write("noise_next", noise.next.cpu());
+  b.write("noise_actor", noise.actor.cpu());
+  b.write("noise_temperature", noise.temperature.cpu());
+  out.write("batch", b);
+  for (const char* key : {"result", "result_after"}) {
+    const UpdateStats st = agent.update(batch, noise);
+    torch::serialize::OutputArchive r;
+    for (auto [name, t] : {std::pair<const char*, const torch::Tensor*>{"critic_loss", &st.critic_loss},
+                           {"actor_loss", &st.actor_loss}, {"temperature_loss", &st.temperature_loss},
+                           {"alpha", &st.alpha}, {"entropy", &st.entropy}, {"q1", &st.q1}, {"q2", &st.q2}})
+      r.write(name, t->detach().cpu());
+    out.write(key, r);
+  }
+  const SacConfig sac;
+  const nlohmann::json config = {{"size", model_size_name(size)},     {"encoder", encoder_kind_name(kind)},
+                                 {"tokens_per_observation", capacity}, {"lr", sac.actor_lr},
+                                 {"tau", sac.tau},                     {"target_entropy", sac.target_entropy},
+                                 {"initial_alpha", sac.initial_alpha}, {"batch", rows}};
+  out.write("config", c10::IValue(config.dump()));
+  out.save_to(path);
+  std::printf("reference of %s (%s, batch %lld, tokens per observation %lld) written to %s\n",
+              encoder_kind_name(kind).c_str(), model_size_name(size).c_str(), (long long)rows, (long long)capacity,
+              path.c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -124,6 +262,8 @@ int main(int argc, char** argv) {
   int32_t deploy_envs = 1024;
   double seconds = 1.0;
   std::vector<double> replay_ratios = {64, 1};
+  int64_t token_capacity = 256, dense_max_batch = 1024, reference_batch = 16;
+  std::string reference_path;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));
   app.add_option("--size", size_name, "paper or small")->check(CLI::IsMember({"paper", "small"}));
   app.add_option("--encoders", encoders, "comma-separated encoders");
@@ -132,10 +272,24 @@ int main(int argc, char** argv) {
   app.add_option("--replay-ratios", replay_ratios, "replay ratios of the throughput figure")->delimiter(',');
   app.add_option("--seconds", seconds, "seconds per measurement");
   app.add_option("--json", json_path, "write the figures as JSON");
+  app.add_option("--token-capacity", token_capacity, "HEX-PMA's pooled update: tokens per observation")
+      ->check(CLI::Range(int64_t(1), int64_t(1536)));
+  app.add_option("--dense-max-batch", dense_max_batch, "the dense update only up to this batch (its memory)");
+  app.add_option("--write-reference", reference_path, "write perf/torch_twin.py --check's reference and stop");
+  app.add_option("--reference-batch", reference_batch, "the reference's batch")->check(CLI::Range(int64_t(1), int64_t(4096)));
   CLI11_PARSE(app, argc, argv);
   try {
     const ModelSize size = parse_model_size(size_name);
     const torch::Device d = device == "cuda" ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+    if (!reference_path.empty()) {
+      if (d.is_cuda()) {
+        at::globalContext().setAllowTF32CuBLAS(false);
+        at::globalContext().setAllowTF32CuDNN(false);
+      }
+      write_reference(reference_path, EncoderKind::hex_pma, size, reference_batch,
+                      std::min(token_capacity, model_config(size).M * model_config(size).K_cell), d);
+      return 0;
+    }
     if (d.is_cuda()) {  // the networks' precision setting is issue 18's; float32 here
       at::globalContext().setAllowTF32CuBLAS(false);
       at::globalContext().setAllowTF32CuDNN(false);
@@ -144,7 +298,7 @@ int main(int argc, char** argv) {
     // deploy@N: one env step (which builds the next observation) plus the
     // actor's forward for N environments; fwd@B: the forward alone.
     std::printf("%-12s %9s %9s %11s %11s %11s", "encoder", "actor", "critic", "deploy@1 ms", "fwd@B ms", "deploy@B ms");
-    for (int64_t b : batches) std::printf("  upd@%-5lld packed/dense/graph ms", (long long)b);
+    for (int64_t b : batches) std::printf("  upd@%-5lld packed/dense/graph/pooled ms", (long long)b);
     std::printf("\n");
     std::stringstream names(encoders);
     for (std::string name; std::getline(names, name, ',');) {
@@ -157,6 +311,11 @@ int main(int argc, char** argv) {
       ModelConfig dense = model_config(size);
       dense.pack_slots = false;
       SacAgent dense_agent(kind, dense, SacConfig{}, d);
+      // HEX-PMA's packed tokens in a fixed pool: the update a graph captures
+      ModelConfig pooled = model_config(size);
+      pooled.update_token_capacity = std::min(token_capacity, pooled.M * pooled.K_cell);
+      std::unique_ptr<SacAgent> pooled_agent;
+      if (kind == EncoderKind::hex_pma) pooled_agent = std::make_unique<SacAgent>(kind, pooled, SacConfig{}, d);
       // Deployment: one env step (which builds the next observation) and one
       // forward of the actor, at B = 1 and B = deploy_envs.
       for (int32_t B : {1, deploy_envs}) {
@@ -179,20 +338,44 @@ int main(int argc, char** argv) {
       for (int64_t b : batches) {
         TrainConfig c = run_of(kind, size, device, int32_t(b));
         Batch batch = batch_of(c, d);
-        const double eager = seconds_per_call(d, [&] { agent.update(batch); }, seconds);
-        const double eager_dense = seconds_per_call(d, [&] { dense_agent.update(batch); }, seconds);
-        const double graph = graph_update_seconds(dense_agent, batch, d, seconds);
+        nlohmann::json u = {{"batch", b}};
+        // each variant from an emptied allocator cache: the memory after it is its own
+        auto measure = [&](const char* name, const std::function<double()>& time) {
+          release_cached_memory(d);
+          const double t = time();
+          u[std::string(name) + "_ms"] = t * 1e3;
+          u[std::string(name) + "_device_bytes"] = device_bytes_in_use(d);
+          return t;
+        };
+        const double eager = measure("eager", [&] { return seconds_per_call(d, [&] { agent.update(batch); }, seconds); });
+        double eager_dense = 0, graph = 0, graph_pooled = 0;
+        if (b <= dense_max_batch) {
+          eager_dense = measure("eager_dense",
+                                [&] { return seconds_per_call(d, [&] { dense_agent.update(batch); }, seconds); });
+          graph = measure("graph", [&] { return graph_update_seconds(dense_agent, batch, d, seconds); });
+        }
+        if (pooled_agent) {
+          graph_pooled = measure("graph_pooled", [&] { return graph_update_seconds(*pooled_agent, batch, d, seconds); });
+          u["pooled_tokens_per_observation"] = pooled.update_token_capacity;
+          u["pooled_dropped_triangles"] = pooled_agent->update(batch).dropped_triangles.item<double>();
+          nlohmann::json phases = nlohmann::json::object();
+          for (const auto& [phase, ms] : phase_ms(*pooled_agent, batch, d, 10)) phases[phase] = ms;
+          u["pooled_eager_phase_ms"] = phases;
+        }
         // env-steps/s with updates at replay ratio r, batch b: each env step
         // costs r / b updates; the env's own step at B = deploy_envs.
-        nlohmann::json u = {{"batch", b}, {"eager_ms", eager * 1e3}, {"eager_dense_ms", eager_dense * 1e3},
-                            {"graph_ms", graph * 1e3}};
+        double best = eager;
+        for (double t : {graph, graph_pooled})
+          if (t > 0) best = std::min(best, t);
+        u["best_ms"] = best * 1e3;
         const double per_env_step = row["step_act_ms_bB"].get<double>() * 1e-3 / double(deploy_envs);
         for (double r : replay_ratios) {
-          const double update = (graph > 0 ? std::min(graph, eager) : eager) * r / double(b);
+          const double update = best * r / double(b);
           u["env_steps_per_s_at_ratio_" + std::to_string(int(r))] = 1.0 / (per_env_step + update);
         }
         updates.push_back(u);
-        std::printf("  %9.3f / %9.3f / %-9.3f", eager * 1e3, eager_dense * 1e3, graph * 1e3);
+        std::printf("  %9.3f / %9.3f / %9.3f / %-9.3f", eager * 1e3, eager_dense * 1e3, graph * 1e3,
+                    graph_pooled * 1e3);
         std::fflush(stdout);
       }
       row["updates"] = updates;

@@ -54,7 +54,7 @@ from pathlib import Path
 METRIC_COLUMNS = (
     "env_steps", "wall_seconds", "env_steps_per_s", "updates_per_s", "curriculum_mean", "success_rate",
     "collision_rate", "timeout_rate", "episode_length", "critic_loss", "actor_loss", "temperature_loss", "alpha",
-    "entropy", "q1", "discount", "fresh_fraction", "replay_bytes", "updates",
+    "entropy", "q1", "discount", "fresh_fraction", "replay_bytes", "updates", "dropped_triangles",
 )
 # The columns every figure of a run needs (those of the trainer's curves.png).
 REQUIRED_COLUMNS = ("env_steps", "curriculum_mean", "success_rate")

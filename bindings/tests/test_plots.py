@@ -26,7 +26,7 @@ SOURCE = Path(__file__).resolve().parents[2]  # the repository
 # runtime/learn/trainer.cpp's kMetricColumns, as written there.
 HEADER = ("env_steps,wall_seconds,env_steps_per_s,updates_per_s,curriculum_mean,success_rate,collision_rate,"
           "timeout_rate,episode_length,critic_loss,actor_loss,temperature_loss,alpha,entropy,q1,discount,"
-          "fresh_fraction,replay_bytes,updates")
+          "fresh_fraction,replay_bytes,updates,dropped_triangles")
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -67,7 +67,7 @@ def metrics_row(steps, curriculum, success, update=True, k=1.0):
     cells = ["%d" % steps, "%.3f" % (steps / 1000), "%.6g" % (6800 * k), "%.6g" % (60 * k if update else 0),
              "%.6g" % curriculum, "%.6g" % success, "0.1", "0.2", "120", loss(2.0 / k), loss(-5.0 * k),
              loss(0.01 * k), loss(0.1 * k), loss(-2.0), loss(3.0), "0.99", "0.5", "%d" % (1000 * steps),
-             "%d" % (steps // 16)]
+             "%d" % (steps // 16), loss(0.0)]
     assert len(cells) == len(HEADER.split(","))
     return ",".join(cells)
 

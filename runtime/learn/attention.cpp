@@ -97,7 +97,7 @@ torch::Tensor MultiHeadAttentionImpl::forward_segments(const torch::Tensor& x, c
   torch::Tensor q = m_q(x).view({L, m_heads, d_head}), k = m_k(y).view({T, m_heads, d_head}),
                 v = m_v(y).view({T, m_heads, d_head});
   torch::Tensor o = segment_attention(q, k, v, offsets, 1.0 / std::sqrt(double(d_head)));  // [C, L, H, d_head]
-  return m_out(o.view({C, L, D}));                                                          // [C, L, D]
+  return m_out(o.reshape({C, L, D}));                                                       // [C, L, D]
 }
 
 AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation act) : m_act(act) {

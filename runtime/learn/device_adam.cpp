@@ -81,20 +81,22 @@ void DeviceAdam::save(torch::serialize::OutputArchive& archive) const {
 
 void DeviceAdam::load(torch::serialize::InputArchive& archive) {
   torch::NoGradGuard no_grad;
-  for (auto [key, target] : {std::pair<const char*, torch::Tensor*>{"exp_avg", &m_exp_avg},
-                             {"exp_avg_sq", &m_exp_avg_sq}, {"step", &m_step}}) {
+  // every value read and checked before any is copied: a refused load changes nothing
+  const std::pair<const char*, torch::Tensor*> fields[] = {
+      {"exp_avg", &m_exp_avg}, {"exp_avg_sq", &m_exp_avg_sq}, {"step", &m_step}};
+  std::vector<torch::Tensor> values;
+  for (auto [key, target] : fields) {
     torch::Tensor value;
     archive.read(key, value);
     TORCH_CHECK(value.sizes() == target->sizes(), "DeviceAdam::load: '", key, "' has shape ", value.sizes(),
                 ", this optimiser's is ", target->sizes());
-    if (target == &m_step) {
-      const double steps = value.to(torch::kFloat64).item<double>();
-      TORCH_CHECK(steps >= 0 && steps <= double(1 << 24) && steps == std::floor(steps), "DeviceAdam::load: the step ",
-                  "count ", steps, " is not a whole number from 0 to 2^24 (float32's exact integers, which the fused ",
-                  "Adam kernel reads)");
-    }
-    target->copy_(value);
+    values.push_back(value);
   }
+  const double steps = values[2].to(torch::kFloat64).item<double>();
+  TORCH_CHECK(steps >= 0 && steps <= double(1 << 24) && steps == std::floor(steps), "DeviceAdam::load: the step ",
+              "count ", steps, " is not a whole number from 0 to 2^24 (float32's exact integers, which the fused ",
+              "Adam kernel reads)");
+  for (size_t i = 0; i < values.size(); ++i) fields[i].second->copy_(values[i]);
 }
 
 }  // namespace hexnav::learn

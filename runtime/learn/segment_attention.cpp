@@ -35,15 +35,16 @@ Dims check_inputs(const torch::Tensor& q, const torch::Tensor& k, const torch::T
   TORCH_CHECK(k.sizes() == v.sizes() && k.size(1) == q.size(1) && k.size(2) == q.size(2), "segment_attention: q ",
               q.sizes(), ", k ", k.sizes(), " and v ", v.sizes(), " disagree on heads or head width");
   for (const torch::Tensor* t : {&q, &k, &v})
-    TORCH_CHECK(t->scalar_type() == torch::kFloat32, "segment_attention: q, k and v must be float32, got ",
-                t->scalar_type());
+    TORCH_CHECK(t->is_floating_point() && t->scalar_type() == q.scalar_type(), "segment_attention: q, k and v ",
+                "must be of one floating type (float32 for the fused kernels), got ", q.scalar_type(), ", ",
+                k.scalar_type(), " and ", v.scalar_type());
   TORCH_CHECK(offsets.dim() == 1 && offsets.size(0) >= 1 && offsets.scalar_type() == torch::kInt64,
               "segment_attention: offsets must be [C + 1] int64, got ", offsets.sizes(), " of ",
               offsets.scalar_type());
   TORCH_CHECK(q.device() == k.device() && k.device() == v.device() && v.device() == offsets.device(),
               "segment_attention: q, k, v and offsets must be on one device");
-  TORCH_CHECK(segment_attention_head_width_supported(int32_t(q.size(2))), "segment_attention: head width ", q.size(2),
-              " is not built (4, 8 or 16)");
+  TORCH_CHECK(q.scalar_type() != torch::kFloat32 || segment_attention_head_width_supported(int32_t(q.size(2))),
+              "segment_attention: head width ", q.size(2), " is not built (4, 8 or 16)");
   TORCH_CHECK(q.size(0) * q.size(1) <= 8192, "segment_attention: ", q.size(0), " queries x ", q.size(1),
               " heads is more rows than a block's shared memory holds (8192)");
   return {q.size(0), q.size(1), q.size(2), k.size(0), offsets.size(0) - 1};
@@ -191,6 +192,10 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
 
 torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                 const torch::Tensor& offsets, double scale) {
+  // the fused kernels are float32; other precisions (the saliency maps'
+  // float64 gradients) take the twin's maths
+  if (q.scalar_type() != torch::kFloat32 && q.scalar_type() == k.scalar_type() && k.scalar_type() == v.scalar_type())
+    return segment_attention_reference(q, k, v, offsets, scale);
   return SegmentAttentionFunction::apply(q, k, v, offsets, scale);
 }
 
@@ -202,7 +207,8 @@ torch::Tensor segment_attention_reference(const torch::Tensor& q, const torch::T
                                    (t < offsets.narrow(0, 1, d.C).unsqueeze(1));               // [C, T]
   torch::Tensor scores = torch::einsum("lhd,thd->lht", {q, k}) * scale;                        // [L, H, T]
   scores = scores.unsqueeze(0).masked_fill(in_segment.logical_not().view({d.C, 1, 1, d.T}),
-                                           std::numeric_limits<float>::lowest());              // [C, L, H, T]
+                                           q.scalar_type() == torch::kFloat64 ? std::numeric_limits<double>::lowest()
+                                                                              : std::numeric_limits<float>::lowest());
   // an empty segment's row is uniform here; the product with the mask zeroes it
   torch::Tensor weights = torch::softmax(scores, -1) * in_segment.view({d.C, 1, 1, d.T}).to(scores.scalar_type());
   return torch::einsum("clht,thd->clhd", {weights, v});                                        // [C, L, H, D]

@@ -18,7 +18,9 @@ namespace hexnav::learn {
 //                                offsets[0] = 0, offsets[C] <= T; the tokens after offsets[C] belong to none)
 // returns    [C, L, H, D]        0 for an empty segment (it attends to nothing)
 // Differentiable in q, k and v (the tokens of no segment get zero
-// gradients). D must be 4, 8 or 16; all on one device (CPU or CUDA).
+// gradients). float32: the fused kernels, D = 4, 8 or 16; another floating
+// type (float64 for saliency maps) runs segment_attention_reference. All on
+// one device (CPU or CUDA).
 torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                 const torch::Tensor& offsets, double scale);
 

@@ -171,7 +171,9 @@ torch::Tensor sample_indices(uint64_t seed, int32_t rank, int64_t update, int64_
 const char* kMetricColumns =
     "env_steps,wall_seconds,env_steps_per_s,updates_per_s,curriculum_mean,success_rate,collision_rate,"
     "timeout_rate,episode_length,critic_loss,actor_loss,temperature_loss,alpha,entropy,q1,discount,"
-    "fresh_fraction,replay_bytes,updates";
+    "fresh_fraction,replay_bytes,updates,dropped_triangles";
+// Columns of runs logged before dropped_triangles (issue 31), whose updates never dropped any.
+constexpr int kColumnsBeforeDropped = 19;
 
 // Sums over one metrics interval (device tensors for the losses, so no update reads the host).
 struct Interval {
@@ -179,6 +181,7 @@ struct Interval {
   int64_t updates = 0, env_steps = 0;
   double seconds = 0;
   torch::Tensor loss_sums;  // [7]: critic, actor, temperature, alpha, entropy, q1, discount
+  torch::Tensor dropped_sum;  // 0-d float64: triangles the updates' token pools dropped (UpdateStats)
   int64_t fresh_before = 0, resets_before = 0;
 
   // The integer counters, in the order of a checkpoint's "interval_counts".
@@ -232,6 +235,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("progress", c.progress);
   f("zero_geometry", c.zero_geometry);
   f("cuda_graph", c.cuda_graph);
+  f("token_capacity", c.token_capacity);
   f("precision", c.precision);
 }
 
@@ -276,11 +280,14 @@ void load_archive(torch::serialize::InputArchive& ar, const std::vector<uint8_t>
   ar.load_from(in, device);
 }
 
-// The networks of a run: its size's, dense where the update is a captured
-// graph (which reads no slot counts on the host), packed otherwise.
-ModelConfig model_of(ModelSize size, bool graphed) {
-  ModelConfig m = model_config(size);
-  m.pack_slots = !graphed;
+// The networks of a run: its size's, packed on occupied slots. A captured
+// update reads no slot counts on the host: HEX-PMA pools its tokens at
+// token_capacity, the other encoders run dense.
+ModelConfig model_of(const TrainConfig& config, bool graphed) {
+  ModelConfig m = model_config(config.size);
+  const bool pooled = graphed && config.encoder == EncoderKind::hex_pma;
+  m.pack_slots = !graphed || pooled;
+  m.update_token_capacity = pooled ? config.token_capacity : 0;
   return m;
 }
 
@@ -358,7 +365,7 @@ class Run {
         m_time_updates(pg && options.time_collectives),
         m_device(concrete_device(device)),
         m_graphed(device.is_cuda() && config.cuda_graph && cuda_graphs_built() && pg == nullptr),
-        m_model(model_of(config.size, m_graphed)) {
+        m_model(model_of(config, m_graphed)) {
     set_cpu_threads(resolve_threads(config.num_threads));  // ATen's default would follow OMP_NUM_THREADS, whatever it is
     if (device.is_cuda()) {
       at::globalContext().setAllowTF32CuBLAS(config.precision == "tf32");
@@ -382,6 +389,7 @@ class Run {
     m_episode_length = torch::zeros({B}, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
     m_first_bad_update = torch::full({}, -1, torch::TensorOptions().dtype(torch::kInt64).device(m_device));
     m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
+    m_interval.dropped_sum = torch::zeros({}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
     // rebuilt batches: two sets of observation tensors of `batch` rows
     for (const BufferView& v : observation_layout(m_env->config(), m_local_batch)) {
       m_obs_out[v.name.substr(4)] = zeros_for(v, m_device);
@@ -468,6 +476,10 @@ class Run {
     m_interval.for_each_count([&](int64_t& x) { x = *c++; });
     m_interval.seconds = scalar("interval_seconds").item<double>();
     m_interval.loss_sums.copy_(scalar("interval_losses"));
+    {  // absent from checkpoints before issue 31, whose updates dropped nothing
+      torch::Tensor dropped;
+      if (ar.try_read("interval_dropped", dropped)) m_interval.dropped_sum.copy_(dropped);
+    }
     const torch::Tensor ids = scalar("map_ids_used");
     m_map_ids_used.clear();
     for (int64_t i = 0; i < ids.numel(); ++i) m_map_ids_used.insert(ids.data_ptr<int32_t>()[i]);
@@ -485,7 +497,10 @@ class Run {
     while (std::getline(in, line)) {
       char* end = nullptr;
       const long long steps = std::strtoll(line.c_str(), &end, 10);
-      if (end != line.c_str() && *end == ',' && steps <= m_env_steps) kept += line + "\n";
+      if (end == line.c_str() || *end != ',' || steps > m_env_steps) continue;
+      // a row of a run logged before dropped_triangles: its updates dropped none
+      const bool before_dropped = std::count(line.begin(), line.end(), ',') == kColumnsBeforeDropped - 1;
+      kept += line + (before_dropped ? ",0\n" : "\n");
     }
     write_file_atomically(metrics_path(), kept);
   }
@@ -676,6 +691,7 @@ class Run {
                                             gamma})
                                   .to(torch::kFloat64);
     m_interval.loss_sums += row;
+    m_interval.dropped_sum += s.dropped_triangles.to(torch::kFloat64);
     const torch::Tensor finite = torch::isfinite(row.narrow(0, 0, 6)).all();
     m_first_bad_update = torch::where((m_first_bad_update < 0) & finite.logical_not(),
                                       torch::full({}, m_updates, m_first_bad_update.options()), m_first_bad_update);
@@ -791,6 +807,7 @@ class Run {
       m_last_curriculum_mean = curriculum;
     }
     const double* l = sums.data_ptr<double>();
+    const double dropped = m_interval.dropped_sum.item<double>();  // rank 0's (data-parallel updates pack exactly)
     const double u = double(std::max<int64_t>(1, in.updates));
     const double e = double(std::max<int64_t>(1, in.episodes));
     auto nan_if_none = [&](double v) { return in.updates ? v : NAN; };
@@ -799,6 +816,7 @@ class Run {
     auto next_interval = [&] {
       m_interval = Interval{};
       m_interval.loss_sums = torch::zeros({7}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
+      m_interval.dropped_sum = torch::zeros({}, torch::TensorOptions().dtype(torch::kFloat64).device(m_device));
       m_interval.fresh_before = kept.fresh_resets;
       m_interval.resets_before = kept.resets;
       m_segment_start = now_seconds();
@@ -809,13 +827,14 @@ class Run {
     }
     char row[1024];
     std::snprintf(row, sizeof row,
-                  "%lld,%.3f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%lld,%lld\n",
+                  "%lld,%.3f,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%lld,%lld,%.6g\n",
                   (long long)m_env_steps, m_wall_before + (now_seconds() - m_run_start),
                   double(in.env_steps) / std::max(seconds, 1e-9), double(in.updates) / std::max(seconds, 1e-9),
                   curriculum, m_last_success_rate, double(in.collisions) / e,
                   double(in.timeouts) / e, double(in.length_sum) / e, nan_if_none(l[0] / u),
                   nan_if_none(l[1] / u), nan_if_none(l[2] / u), nan_if_none(l[3] / u), nan_if_none(l[4] / u),
-                  nan_if_none(l[5] / u), discount(), fresh, (long long)replay_bytes, (long long)m_updates);
+                  nan_if_none(l[5] / u), discount(), fresh, (long long)replay_bytes, (long long)m_updates,
+                  nan_if_none(dropped / u));
     std::ofstream(metrics_path(), std::ios::app) << row;
     next_interval();
     draw_curves();
@@ -897,6 +916,7 @@ class Run {
     ar.write("interval_counts", torch::tensor(counts, torch::kInt64));
     ar.write("interval_seconds", torch::tensor(m_interval.seconds + (now_seconds() - m_segment_start), torch::kFloat64));
     ar.write("interval_losses", m_interval.loss_sums.to(torch::kCPU));
+    ar.write("interval_dropped", m_interval.dropped_sum.to(torch::kCPU));
     std::vector<int32_t> used(m_map_ids_used.begin(), m_map_ids_used.end());
     ar.write("map_ids_used", torch::tensor(used, torch::kInt32));
     if (m_rank != 0) ar.write("agent_generator", m_agent->generator().get_state());
@@ -966,6 +986,7 @@ TrainConfig small_train_config(TrainConfig c) {
   c.batch = 32;
   c.replay = 20000;
   c.warmup = 1000;
+  c.token_capacity = 64;  // of the small observation's 8 x 16 slots
   return c;
 }
 
@@ -1046,6 +1067,12 @@ void validate(const TrainConfig& c) {
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
   if (c.out.empty()) reject("out (the run folder) is empty");
   if (c.precision != "fp32" && c.precision != "tf32") reject("precision = \"" + c.precision + "\": fp32 or tf32");
+  {
+    const ModelConfig m = model_config(c.size);
+    if (c.token_capacity < 1 || c.token_capacity > m.M * m.K_cell)
+      reject("token_capacity = " + std::to_string(c.token_capacity) + " must be 1 to " +
+             std::to_string(m.M * m.K_cell) + " (the " + model_size_name(c.size) + " observation's triangle slots)");
+  }
   learn::validate(model_config(c.size));
   const EnvConfig env = env_config_of(c);
   validate_config(env);

@@ -58,14 +58,20 @@ struct TrainConfig {
   bool zero_geometry = false;  // control runs: the encoders see no geometry (zero_geometry in encoder.h)
 
   // speed (the same learning; issue 18)
-  bool cuda_graph = true;         // CUDA, one process: each update replayed as a captured graph (dense
-                                  // slots); false, or on the CPU: eager, the encoders on occupied slots only
+  bool cuda_graph = true;         // CUDA, one process: each update replayed as a captured graph (HEX-PMA:
+                                  // packed tokens in a fixed pool; other encoders: dense slots); false, or
+                                  // on the CPU: eager, the encoders on occupied slots only
+  int64_t token_capacity = 256;   // HEX-PMA's graphed update: triangle tokens per observation its batch pools
+                                  // (ModelConfig::update_token_capacity); a batch with more drops its lowest
+                                  // ranks, counted in metrics.csv's dropped_triangles. Forest+ruins hold
+                                  // about 136 (perf/RESULTS.md lists every family's)
   std::string precision = "fp32"; // CUDA networks' matrix maths: "fp32", or "tf32" (TensorFloat-32 GEMMs and
                                   // convolutions); the simulator and observations are float32 either way
 };
 
 // The `small` size's budgets (DESIGN section 5): batch 32, replay 20k,
-// warm-up 1k, and the observation dimensions of model_config(small).
+// warm-up 1k, a token pool of 64, and the observation dimensions of
+// model_config(small).
 TrainConfig small_train_config(TrainConfig base);
 
 // The environment configuration of a run (its observation kind and sizes

@@ -165,6 +165,7 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--discount-end", discount_end)
   HEXNAV_TAKE("--cuda-graph", cuda_graph)
   HEXNAV_TAKE("--precision", precision)
+  HEXNAV_TAKE("--token-capacity", token_capacity)
 #undef HEXNAV_TAKE
   if (o.no_progress) c.progress = false;
   if (o.dry_run) {
@@ -232,6 +233,11 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--discount-end", c.discount_end, "Discount from --discount-steps on")->capture_default_str();
   cmd->add_option("--cuda-graph", c.cuda_graph,
                   "CUDA, one process: replay each update as a captured CUDA graph (false: eager, packed slots)")
+      ->capture_default_str();
+  cmd->add_option("--token-capacity", c.token_capacity,
+                  "HEX-PMA, graphed update: triangle tokens per observation its batch pools; a fuller batch drops "
+                  "its lowest-ranked triangles (metrics.csv: dropped_triangles)")
+      ->check(whole_number_validator(1, 1536))
       ->capture_default_str();
   cmd->add_option("--precision", c.precision, "CUDA networks' matrix maths: fp32 or tf32 (TensorFloat-32)")
       ->check(CLI::IsMember({"fp32", "tf32"}))

@@ -241,10 +241,17 @@ TEST_CASE("a whole SAC update is captured in a CUDA graph; replays advance the d
 
 TEST_CASE("a graphed update computes the eager update: equal after the first replay, close after 100", "[gpu]") {
   if (!cuda_or_skip()) return;
-  ModelConfig c = model_config(ModelSize::small);
-  c.pack_slots = false;
+  ModelConfig dense = model_config(ModelSize::small);
+  dense.pack_slots = false;
+  // HEX-PMA's packed tokens in a fixed pool (static shapes): 48 of the 128
+  // slots an observation, fewer than random_obs fills, so the pool overflows
+  ModelConfig pooled = model_config(ModelSize::small);
+  pooled.update_token_capacity = 48;
+  std::vector<std::pair<EncoderKind, ModelConfig>> cases;
+  for (EncoderKind kind : all_encoder_kinds()) cases.push_back({kind, dense});
+  cases.push_back({EncoderKind::hex_pma, pooled});
   const int64_t N = 32;
-  for (EncoderKind kind : all_encoder_kinds()) {
+  for (const auto& [kind, c] : cases) {
     test::deterministic_setup(34);
     SacAgent eager(kind, c, SacConfig{}, torch::kCUDA);
     test::deterministic_setup(34);
@@ -253,7 +260,8 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
     auto relative = [](const torch::Tensor& a, const torch::Tensor& b) {
       return ((a - b).abs().max() / (b.abs().max() + 1e-12)).item<double>();
     };
-    INFO(encoder_kind_name(kind));
+    const std::string label = encoder_kind_name(kind) + (c.pack_slots ? " (token pool)" : "");
+    INFO(label);
     for (int k = 0; k < 100; ++k) {
       torch::manual_seed(uint64_t(1000 + k));
       Batch b;
@@ -271,7 +279,7 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
         const double critic = relative(replayed.critic_optimizer().flat_parameters(), eager.critic_optimizer().flat_parameters());
         const double actor = relative(replayed.actor_optimizer().flat_parameters(), eager.actor_optimizer().flat_parameters());
         const double loss = relative(g.critic_loss, e.critic_loss);
-        std::cout << encoder_kind_name(kind) << ": first replay against eager: parameters " << critic << " / " << actor
+        std::cout << label << ": first replay against eager: parameters " << critic << " / " << actor
                   << ", critic loss " << loss << " (relative)\n";
         // cuDNN may choose other convolution algorithms inside a capture
         // (they sum in other orders): the CNNs agree to rounding, the
@@ -284,7 +292,8 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
       }
       if (k == 99) {
         const double critic = relative(g.critic_loss, e.critic_loss), actor = relative(g.actor_loss, e.actor_loss);
-        std::cout << encoder_kind_name(kind) << ": after 100 updates: critic loss " << critic << ", actor loss " << actor
+        if (c.pack_slots) CHECK(g.dropped_triangles.item<double>() > 0);  // the overflow is counted
+        std::cout << label << ": after 100 updates: critic loss " << critic << ", actor loss " << actor
                   << " (relative)\n";
         CHECK(critic <= 1e-3);
         CHECK(actor <= 1e-3);

@@ -109,3 +109,58 @@ TEST_CASE("DeviceAdam's state saved and loaded continues bit for bit") {
   for (size_t i = 0; i < pa.size(); ++i) CHECK(torch::equal(pa[i], pb[i]));
   CHECK(torch::equal(adam_a.step_count(), adam_b.step_count()));
 }
+
+TEST_CASE("DeviceAdam loads a float64 step count (checkpoints before issue 31) and refuses one beyond 2^24") {
+  test::deterministic_setup(43);
+  Mlp mlp(3, 8, 2, Activation::silu);
+  DeviceAdam adam(mlp->parameters(), 1e-3);
+  auto archive_with_step = [&](double step) {
+    torch::serialize::OutputArchive out;
+    out.write("exp_avg", torch::zeros({adam.size()}));
+    out.write("exp_avg_sq", torch::zeros({adam.size()}));
+    out.write("step", torch::full({}, step, torch::kFloat64));
+    std::stringstream bytes;
+    out.save_to(bytes);
+    return bytes.str();
+  };
+  auto load = [&](const std::string& bytes) {
+    std::istringstream in(bytes);
+    torch::serialize::InputArchive archive;
+    archive.load_from(in);
+    adam.load(archive);
+  };
+  load(archive_with_step(1234.0));
+  CHECK(adam.step_count().scalar_type() == torch::kFloat32);
+  CHECK(adam.step_count().item<double>() == 1234.0);
+  try {
+    load(archive_with_step(double(1 << 24) + 2.0));
+    FAIL("a step count beyond 2^24 loaded");
+  } catch (const c10::Error& e) {
+    CHECK_THAT(std::string(e.what_without_backtrace()), Catch::Contains("2^24"));
+  }
+  CHECK(adam.step_count().item<double>() == 1234.0);  // the refused load changed nothing
+}
+
+TEST_CASE("DeviceAdam on CUDA (LibTorch's fused kernel) follows the CPU's maths", "[gpu]") {
+  if (!torch::cuda::is_available()) {
+    WARN("no CUDA device: skipped");
+    return;
+  }
+  test::deterministic_setup(44);
+  auto [a, b] = twin_mlps();
+  b->to(torch::kCUDA);
+  DeviceAdam cpu_adam(a->parameters(), 1e-2), cuda_adam(b->parameters(), 1e-2);
+  for (int step = 0; step < 20; ++step) {
+    torch::Tensor g = torch::randn({cpu_adam.size()});  // the same gradients for both
+    cpu_adam.flat_gradients().copy_(g);
+    cuda_adam.flat_gradients().copy_(g);
+    cpu_adam.step();
+    cuda_adam.step();
+  }
+  CHECK(cuda_adam.step_count().item<double>() == 20.0);
+  std::vector<torch::Tensor> on_host;
+  for (auto& p : b->parameters()) on_host.push_back(p.cpu());
+  const double worst = worst_relative(on_host, a->parameters());
+  std::cout << "fused CUDA Adam against the CPU's after 20 steps: " << worst << " relative\n";
+  CHECK(worst < 1e-5);
+}

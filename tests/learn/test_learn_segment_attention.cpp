@@ -127,7 +127,10 @@ TEST_CASE("the fused segment attention refuses bad inputs, naming them") {
                                              offsets, 1.0); }),
              Catch::Contains("head width 5"));
   CHECK_THAT(message([&] { segment_attention(q.to(torch::kFloat64), k, k, offsets, 1.0); }),
-             Catch::Contains("float32"));
+             Catch::Contains("one floating type"));
+  CHECK_THAT(message([&] { segment_attention(q.to(torch::kInt64), k.to(torch::kInt64), k.to(torch::kInt64), offsets,
+                                             1.0); }),
+             Catch::Contains("one floating type"));
   CHECK_THAT(message([&] { segment_attention(q, k, k, offsets.to(torch::kInt32), 1.0); }),
              Catch::Contains("offsets must be [C + 1] int64"));
   CHECK_THAT(message([&] { segment_attention(q, torch::randn({3, 4, 4}), torch::randn({3, 4, 4}), offsets, 1.0); }),
