@@ -9,6 +9,9 @@ debian_packages=(
   librandom123-dev nlohmann-json3-dev libcli11-dev libbenchmark-dev libstb-dev
   clang libclang-rt-14-dev
   libopenblas0-pthread libgloo-dev
+  # PyTorch 1.13 (CPU, for Debian's Python 3.11; bindings/tests/test_python_example.py links it for another 3.11):
+  # beside libtorch-dev's libtorch1.13, about 30 packages, 28 MiB to download, 170 MiB installed (PyPI: 522 MiB+)
+  python3-torch
 )
 python_packages=(nanobind scikit-build-core numpy pytest gymnasium matplotlib)
 

@@ -198,8 +198,12 @@ void write_reference(const std::string& path, EncoderKind kind, ModelSize size, 
                      torch::Device d) {
   ModelConfig m = model_config(size);
   m.update_token_capacity = capacity;
+  // An archive holds its tensors until save_to: the state written is that
+  // of `agent`, which never updates; `updated`, built alike, takes the updates.
   torch::manual_seed(7);
   SacAgent agent(kind, m, SacConfig{}, d);
+  torch::manual_seed(7);
+  SacAgent updated(kind, m, SacConfig{}, d);
   TrainConfig c = run_of(kind, size, d.is_cuda() ? "cuda" : "cpu", int32_t(rows));
   Batch batch = batch_of(c, d);
   const UpdateNoise noise = agent.draw_noise(rows);
@@ -232,7 +236,7 @@ void write_reference(const std::string& path, EncoderKind kind, ModelSize size, 
   b.write("noise_temperature", noise.temperature.cpu());
   out.write("batch", b);
   for (const char* key : {"result", "result_after"}) {
-    const UpdateStats st = agent.update(batch, noise);
+    const UpdateStats st = updated.update(batch, noise);
     torch::serialize::OutputArchive r;
     for (auto [name, t] : {std::pair<const char*, const torch::Tensor*>{"critic_loss", &st.critic_loss},
                            {"actor_loss", &st.actor_loss}, {"temperature_loss", &st.temperature_loss},
@@ -264,6 +268,7 @@ int main(int argc, char** argv) {
   std::vector<double> replay_ratios = {64, 1};
   int64_t token_capacity = 256, dense_max_batch = 1024, reference_batch = 16;
   std::string reference_path;
+  bool triangle_curve = true;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));
   app.add_option("--size", size_name, "paper or small")->check(CLI::IsMember({"paper", "small"}));
   app.add_option("--encoders", encoders, "comma-separated encoders");
@@ -275,6 +280,7 @@ int main(int argc, char** argv) {
   app.add_option("--token-capacity", token_capacity, "HEX-PMA's pooled update: tokens per observation")
       ->check(CLI::Range(int64_t(1), int64_t(1536)));
   app.add_option("--dense-max-batch", dense_max_batch, "the dense update only up to this batch (its memory)");
+  app.add_flag("!--no-triangle-curve", triangle_curve, "skip the forward time against the triangles in view");
   app.add_option("--write-reference", reference_path, "write perf/torch_twin.py --check's reference and stop");
   app.add_option("--reference-batch", reference_batch, "the reference's batch")->check(CLI::Range(int64_t(1), int64_t(4096)));
   CLI11_PARSE(app, argc, argv);
@@ -387,7 +393,7 @@ int main(int argc, char** argv) {
     // of the flat set; the masks say how many are present).
     std::printf("\nforward at batch %d against triangles per observation (ms):\n", deploy_envs);
     for (const std::string name : {"hex-pma", "hex-attn", "transformer"}) {
-      if (encoders.find(name) == std::string::npos) continue;
+      if (!triangle_curve || encoders.find(name) == std::string::npos) continue;
       const EncoderKind kind = parse_encoder_kind(name);
       SacAgent agent(kind, model_config(size), SacConfig{}, d);
       ObsBatch obs = env_observations(run_of(kind, size, device, deploy_envs));

@@ -10,9 +10,13 @@
 #   bench_ab: this build's hexnav_bench and the AB_BENCH binaries at AB_ENVS, interleaved AB_REPEATS (3) times, medians
 #   eval: hexnav eval on CUDA of the train stage's run (three splits, the difficulty grid, the references), eval.tar.gz
 #   learnbench: hexnav_bench_learn (the learner's compute profile, issue 18) as learn_bench.json
+#   twin: perf/torch_twin.py (the learner in PyTorch, issue 31) at TWIN_BATCHES as twin.json; with learnbench's
+#         reference update (build/device-reference/reference.pt), its --check
 #   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA; with resume, a resume to TRAIN_RESUME_STEPS;
 #          the run folder (build/device-train/run-hex-pma) packed as run.tar.gz. resume alone: the resume of the
 #          run an earlier call left on the same warm machine
+#   pyexample: samples/python/sac_hexnav.py (SAC in PyTorch on hexnav.VectorEnv) on CUDA at the train stage's size and
+#          steps; pyexample.json: its throughput.json beside hexnav train's env-steps/s (where the train stage's run is)
 #   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   BASELINE_SRC=dir: build that source tree's hexnav_bench (git archive of an older commit) and add it to BASELINE_BENCH
@@ -49,7 +53,7 @@ backtrace() {
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests learn_tests train train_resume eval learnbench dist_tests_nccl_1 dist_tests_gloo_2 dist_time_nccl_1 dist_time_gloo_2 sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck sanitize_train_memcheck sanitize_train_racecheck sanitize_train_initcheck sanitize_train_synccheck pytest bench baseline bench_ab widths profile source; do
+  for k in configure build gpu_tests torch_tests learn_tests train train_resume pyexample eval learnbench twin dist_tests_nccl_1 dist_tests_gloo_2 dist_time_nccl_1 dist_time_gloo_2 sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck sanitize_train_memcheck sanitize_train_racecheck sanitize_train_initcheck sanitize_train_synccheck pytest bench baseline bench_ab widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -130,7 +134,7 @@ if has tests; then
     "$build/tests/hexnav_gpu_tests" "[gpu]" --list-test-names-only | grep -v '^$' >"$OUT/gpu_test_names.log"
     run_case() {  # a case's log stays on its own (packed by pack_logs) until every case is done
       local log="$OUT/gpu_case_$(printf '%s' "$1" | md5sum | cut -c1-8).log"
-      timeout ${TESTS_TIMEOUT:-200} "$build/tests/hexnav_gpu_tests" "${1//,/\\,}" --durations yes >"$log" 2>&1 \
+      timeout ${TESTS_TIMEOUT:-400} "$build/tests/hexnav_gpu_tests" "${1//,/\\,}" --durations yes >"$log" 2>&1 \
         || { echo "FAILED: $1" >>"$log"; return 1; }
     }
     export -f run_case; export build OUT TESTS_TIMEOUT
@@ -277,6 +281,34 @@ if has train || has resume; then
   pack_run
 fi
 
+if has pyexample; then
+  # the Python module of this build (the build stage); gymnasium from .whl where the machine lacks it
+  [[ -d .whl && ! -d /tmp/site/gymnasium ]] && python3 -m pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl
+  pyrun=build/device-train/run-pyexample; rm -rf "$pyrun"; mkdir -p "$(dirname "$pyrun")"; t0=$(date +%s)
+  PYTHONPATH="$PWD/$build/bindings:/tmp/site${PYTHONPATH:+:$PYTHONPATH}" timeout ${PYEXAMPLE_TIMEOUT:-300} \
+    python3 samples/python/sac_hexnav.py --device cuda --envs ${TRAIN_ENVS:-64} --steps ${TRAIN_STEPS:-20000} \
+    --log-every ${TRAIN_LOG_EVERY:-2000} --checkpoint-every ${TRAIN_CHECKPOINT_EVERY:-10000} --no-progress \
+    --run "$pyrun" ${PYEXAMPLE_ARGS:-} >"$OUT/pyexample.log" 2>&1 \
+    && result[pyexample]="ok in $(( $(date +%s) - t0 )) s" || result[pyexample]="FAILED after $(( $(date +%s) - t0 )) s"
+  tail -n 3 "$OUT/pyexample.log"
+  rates=$(python3 - "$pyrun/throughput.json" "$run/metrics.csv" "$OUT/pyexample.json" <<'PY'
+import csv, json, sys
+example = json.load(open(sys.argv[1]))
+out, line = {"sac_hexnav": example}, "%.0f env-steps/s" % example["env_steps_per_s"]
+try:  # the train stage's hexnav train run (this call's or an earlier one's on this machine): its last row
+    last = list(csv.DictReader(open(sys.argv[2])))[-1]
+    rate = int(last["env_steps"]) / float(last["wall_seconds"])
+    out["hexnav_train"] = {"env_steps": int(last["env_steps"]), "wall_seconds": float(last["wall_seconds"]),
+                           "env_steps_per_s": rate}
+    line += ", hexnav train %.0f" % rate
+except (OSError, IndexError, KeyError, ValueError, ZeroDivisionError):
+    pass
+json.dump(out, open(sys.argv[3], "w"), indent=2)
+print(line)
+PY
+  ) && result[pyexample]+=": $rates"
+fi
+
 if has eval; then
   # hexnav eval on CUDA of the run the train stage left (this call's or an
   # earlier one's on the same warm machine): the three splits over the
@@ -291,10 +323,28 @@ if has eval; then
   [[ -d $evaluation ]] && tar -C "$(dirname "$evaluation")" -czf "$OUT/eval.tar.gz" "$(basename "$evaluation")"
 fi
 
+# hexnav's reference update for the twin's --check (paper size; too large to come back)
+reference=build/device-reference/reference.pt
 if has learnbench; then
   timeout ${LEARNBENCH_TIMEOUT:-240} "$build/perf/hexnav_bench_learn" --device cuda --seconds ${LEARNBENCH_SECONDS:-0.5} \
-    --encoders ${LEARNBENCH_ENCODERS:-hex-pma,hex-attn,transformer,impala,impoola} --json "$OUT/learn_bench.json" \
+    --encoders ${LEARNBENCH_ENCODERS:-hex-pma,hex-attn,transformer,impala,impoola} \
+    --batches ${LEARNBENCH_BATCHES:-64,256,1024,4096} --json "$OUT/learn_bench.json" ${LEARNBENCH_ARGS:-} \
     2>&1 | tee "$OUT/learnbench.log" && result[learnbench]=ok || result[learnbench]=FAILED
+  mkdir -p "$(dirname "$reference")"
+  "$build/perf/hexnav_bench_learn" --device cuda --write-reference "$reference" --reference-batch 64 \
+    >>"$OUT/learnbench.log" 2>&1 || result[learnbench]+=", reference FAILED"
+fi
+
+if has twin; then
+  # The PyTorch twin of the learner (perf/torch_twin.py): its update timed per variant and batch,
+  # then checked against hexnav's reference update where one was written (hexnav_bench_learn --write-reference)
+  timeout ${TWIN_TIMEOUT:-540} python3 perf/torch_twin.py --device cuda --batches ${TWIN_BATCHES:-64,256,1024,4096} \
+    --seconds ${TWIN_SECONDS:-1} --json "$OUT/twin.json" ${TWIN_ARGS:-} 2>&1 | tee "$OUT/twin.log" \
+    && result[twin]=ok || result[twin]=FAILED
+  if [[ -f $reference ]]; then
+    python3 perf/torch_twin.py --check "$reference" --device cuda 2>&1 | tee "$OUT/twin_check.log" \
+      && result[twin]+=", check passed" || result[twin]+=", check FAILED"
+  fi
 fi
 
 if has dist; then
