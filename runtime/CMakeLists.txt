@@ -69,7 +69,7 @@ if(HEXNAV_TORCH)
   add_library(hexnav_learn STATIC ${hexnav_learn_sources})
   target_include_directories(hexnav_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(hexnav_learn PUBLIC torch hexnav_torch hexnav_core hexnav_maps hexnav_obs hexnav_env
-                        hexnav_runtime hexnav_eval PRIVATE hexnav_flags hexnav_render nlohmann_json::nlohmann_json)
+                        hexnav_runtime hexnav_eval PRIVATE hexnav_flags nlohmann_json::nlohmann_json)
 
   # Data-parallel training (learn/distributed.cpp, the only file that sees
   # c10d): LibTorch built with USE_DISTRIBUTED and USE_C10D_GLOO, and Gloo's

@@ -51,6 +51,16 @@ if(TARGET hexnav_library AND NOT HEXNAV_SANITIZE)
                    -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.cmake)
 endif()
 
+# The installed program (samples/CMakeLists.txt, component cli) draws a
+# run's curves through the installed Python package, away from the source
+# and the build tree.
+if(TARGET hexnav AND HEXNAV_TORCH AND NOT HEXNAV_SANITIZE AND NOT SKBUILD)
+  add_test(NAME install_cli
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_cli
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/install_cli.cmake)
+  set_tests_properties(install_cli PROPERTIES TIMEOUT 300 ENVIRONMENT OMP_NUM_THREADS=1)
+endif()
+
 if(HEXNAV_FUZZ)
   add_subdirectory(fuzz)
 endif()

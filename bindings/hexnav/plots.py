@@ -12,16 +12,16 @@ from a source tree: python3 bindings/hexnav/plots.py ...
 
 train    One figure of training curves from each RUN/metrics.csv (the columns
          of runtime/learn/trainer.cpp's kMetricColumns, METRIC_COLUMNS here):
-         curriculum mean and training success rate (what the trainer's
-         RUN/curves.png shows), critic, actor and temperature (alpha) losses,
+         curriculum mean and training success rate, critic, actor and
+         temperature (alpha) losses,
          alpha, environment steps/s and updates/s, against environment steps.
          Runs of one label (the encoder of RUN/config.json, or --label) are one
          line, their mean over seeds, and a band, min-max (default) or mean
          +- one standard deviation, over the environment steps every run of
          the label reached (runs logged at other steps are linearly
          interpolated onto the union of their steps). Default output:
-         RUN/training.png for one run (beside the trainer's curves.png), else
-         ./training.png.
+         RUN/training.png for one run, else ./training.png (hexnav train
+         draws RUN/curves.png with -o).
 eval     DIR/eval.json -> eval.png, averages.png, families.png, and
          DIR/sweep.json -> sweep.png, sweep-averages.png (the hexnav-eval/1
          files of `hexnav eval` and `hexnav sweep`; what samples/plot_eval.py

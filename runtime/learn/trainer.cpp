@@ -38,7 +38,6 @@
 #include "learn/parameter_report.h"
 #include "learn/sac.h"
 #include "maps/generators.h"
-#include "render/line_plot.h"
 #include "tensors/torch_tensors.h"
 
 namespace hexnav::learn {
@@ -821,7 +820,7 @@ class Run {
       m_interval.resets_before = kept.resets;
       m_segment_start = now_seconds();
     };
-    if (m_rank != 0) {  // metrics.csv and curves.png are rank 0's
+    if (m_rank != 0) {  // metrics.csv is rank 0's
       next_interval();
       return;
     }
@@ -837,32 +836,6 @@ class Run {
                   nan_if_none(dropped / u));
     std::ofstream(metrics_path(), std::ios::app) << row;
     next_interval();
-    draw_curves();
-  }
-
-  void draw_curves() {
-    std::ifstream in(metrics_path());
-    std::string line;
-    std::getline(in, line);
-    PlotSeries curriculum{"curriculum mean", {}, {}, {31, 119, 180}};
-    PlotSeries success{"training success rate", {}, {}, {214, 39, 40}};
-    while (std::getline(in, line)) {
-      std::vector<double> v;
-      std::stringstream s(line);
-      for (std::string cell; std::getline(s, cell, ',');) v.push_back(cell.empty() ? NAN : std::strtod(cell.c_str(), nullptr));
-      if (v.size() < 6) continue;
-      curriculum.x.push_back(v[0]);
-      curriculum.y.push_back(v[4]);
-      success.x.push_back(v[0]);
-      success.y.push_back(v[5]);
-    }
-    LinePlot plot;
-    plot.title = encoder_kind_name(m_config.encoder) + " (" + model_size_name(m_config.size) + "), seed " +
-                 std::to_string(m_config.seed);
-    plot.x_label = "environment steps";
-    plot.y_label = "rate / level";
-    plot.series = {curriculum, success};
-    write_png(render_line_plot(plot), (fs::path(m_config.out) / "curves.png").string());
   }
 
   // One process: checkpoints/step-N holds everything. Data-parallel: rank 0's

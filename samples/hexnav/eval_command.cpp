@@ -18,16 +18,13 @@
 #include "env/batch_env.h"
 #include "eval/protocol.h"
 #include "eval/saliency_image.h"
+#include "figures.h"
 #include "maps/generators.h"
 #include "maps/map_io.h"
 #include "render/raster_image.h"
 #if defined(HEXNAV_WITH_TRAIN)
 #include "learn/cpu_threads.h"
 #include "learn/learned_policy.h"
-#endif
-
-#ifndef HEXNAV_SOURCE_DIR
-#define HEXNAV_SOURCE_DIR "."
 #endif
 
 namespace hexnav::cli {
@@ -92,7 +89,8 @@ void add_shared_options(CLI::App* cmd, EvalOptions& o) {
   cmd->add_flag("--no-reachability", o.no_reachability,
                 "Reachability rule off: goals from the whole free space (tasks without a path are counted)");
   cmd->add_flag("--no-figures", o.no_figures, "Write eval.json and eval.csv only");
-  cmd->add_option("--plot-script", o.plot_script, "The figure script (default: samples/plot_eval.py of the source)");
+  cmd->add_option("--plot-script", o.plot_script,
+                  "A figure script run as: python3 SCRIPT EVAL_JSON OUT (default: python3 -m hexnav.plots eval OUT)");
   cmd->add_flag("--quiet", o.quiet, "No progress lines on stderr");
 }
 
@@ -204,26 +202,21 @@ void add_references(const EvalOptions& o, const eval::RunRecord& setting, std::v
   }
 }
 
-// Runs the figure script; returns the line to print.
+// The evaluation's figures: hexnav.plots eval (figures.h), or the script
+// given; returns the line to print.
 std::string draw_figures(const EvalOptions& o, const std::string& json_path, const std::string& out) {
   if (o.no_figures) return "figures: skipped (--no-figures)";
-  std::string script = o.plot_script;
-  if (script.empty()) {
-    const char* env = std::getenv("HEXNAV_PLOT_SCRIPT");
-    script = env && *env ? env : std::string(HEXNAV_SOURCE_DIR) + "/samples/plot_eval.py";
-  }
-  if (!fs::is_regular_file(script)) return "figures: skipped (no figure script at " + script + ")";
+  const std::string log = (fs::path(out) / "figures.log").string();
+  if (o.plot_script.empty()) return "figures: " + run_plots({"eval", out}, log);
+  if (!fs::is_regular_file(o.plot_script)) return "figures: skipped (no figure script at " + o.plot_script + ")";
   auto quote = [](const std::string& s) {
     std::string q = "'";
     for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
     return q + "'";
   };
-  if (std::system("python3 -c 'import matplotlib' >/dev/null 2>&1") != 0) {
-    return "figures: skipped (python3 with matplotlib is not available: pip install matplotlib, or ./setup.sh)";
-  }
-  const std::string log = (fs::path(out) / "figures.log").string(), files = log + ".out";
-  const std::string cmd =
-      "python3 " + quote(script) + " " + quote(json_path) + " " + quote(out) + " >" + quote(files) + " 2>" + quote(log);
+  const std::string files = log + ".out";
+  const std::string cmd = "python3 " + quote(o.plot_script) + " " + quote(json_path) + " " + quote(out) + " >" +
+                          quote(files) + " 2>" + quote(log);
   if (std::system(cmd.c_str()) != 0) return "figures: skipped (the figure script failed; see " + log + ")";
   std::ifstream in(files);
   std::stringstream text;

@@ -6,6 +6,7 @@
 #include <malloc.h>
 #endif
 
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -14,6 +15,7 @@
 
 #include "core/error.h"
 #include "env/batch_env.h"
+#include "figures.h"
 #include "learn/parameter_report.h"
 #include "learn/trainer.h"
 
@@ -70,7 +72,15 @@ void keep_freed_memory() {
 
 // A run a signal stopped: where it stands and how to go on; exit status 130
 // (the shell's for an interrupted command).
+// The run's training curves (RUN/curves.png) from hexnav.plots; the line to print.
+std::string draw_curves(const std::string& run_dir) {
+  const std::string png = (std::filesystem::path(run_dir) / "curves.png").string();
+  return "curves: " + run_plots({"train", run_dir, "-o", png},
+                                (std::filesystem::path(run_dir) / "curves.log").string());
+}
+
 int stopped_by_signal(const std::string& run_dir, const learn::TrainResult& r) {
+  std::cerr << draw_curves(run_dir) << "\n";
   std::cerr << "stopped by a signal at " << r.env_steps << " environment steps (" << r.updates
             << " updates); checkpoint " << r.last_checkpoint << " written: continue with hexnav train --resume "
             << run_dir << "\n";
@@ -107,7 +117,8 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
     if (r.stopped) return stopped_by_signal(o.resume, r);
     std::cout << "resumed " << o.resume << " to " << r.env_steps << " environment steps (" << r.updates
               << " updates, " << r.wall_seconds << " s in all); curriculum mean " << r.curriculum_mean
-              << ", success " << r.success_rate << "; curves in " << o.resume << "/curves.png\n";
+              << ", success " << r.success_rate << "; run folder " << o.resume << "\n"
+              << draw_curves(o.resume) << "\n";
     return kExitOk;
   }
   // defaults, then the size's budgets, then the file, then the flags given
@@ -182,7 +193,8 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
             << r.updates << " updates) in " << r.wall_seconds << " s"
             << (r.world_size > 1 ? " on " + std::to_string(r.world_size) + " ranks (" + r.backend + ")" : std::string())
             << "; curriculum mean " << r.curriculum_mean
-            << ", success " << r.success_rate << "; run folder " << c.out << " (metrics.csv, curves.png, checkpoints/)\n";
+            << ", success " << r.success_rate << "; run folder " << c.out << " (metrics.csv, checkpoints/)\n"
+            << draw_curves(c.out) << "\n";
   return kExitOk;
 }
 

@@ -97,8 +97,8 @@ TEST_CASE("a resumed run is bit-identical to an uninterrupted one", "[learn][tra
   CHECK(x.at("replay") == y.at("replay"));
   CHECK(x.at("env") == y.at("env"));
   CHECK(metrics_without_timing(a) == metrics_without_timing(b));
-  // the run folder holds what it promises
-  for (const char* f : {"config.json", "metrics.csv", "curves.png", "map_ids.json", "model.txt"}) {
+  // the run folder holds what it promises (curves.png is the command line's: install_cli)
+  for (const char* f : {"config.json", "metrics.csv", "map_ids.json", "model.txt"}) {
     INFO(f);
     CHECK(fs::exists(fs::path(a) / f));
   }
