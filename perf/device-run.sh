@@ -17,7 +17,8 @@
 #          run an earlier call left on the same warm machine
 #   pyexample: samples/python/sac_hexnav.py (SAC in PyTorch on hexnav.VectorEnv) on CUDA at the train stage's size and
 #          steps; pyexample.json: its throughput.json beside hexnav train's env-steps/s (where the train stage's run is)
-#   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh)
+#   BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize   (see perf/prebuild.sh; with PREBUILD_LEARN=1 also
+#          TEST_SETS="gpu learn" tests, learnbench and sanitize_train)
 #   BASELINE_BENCH='path ...': also run those hexnav_bench builds (older commits) on CUDA, for a same-card A/B
 #   BASELINE_SRC=dir: build that source tree's hexnav_bench (git archive of an older commit) and add it to BASELINE_BENCH
 #   dist: the data-parallel tests ([dist]) on CUDA with NCCL at world size 1 and Gloo at world size 2 on one GPU,
@@ -78,6 +79,9 @@ t_start=$(date +%s)
 trap 'echo "stopped by a signal after $(( $(date +%s) - t_start )) s"; summary; exit 124' TERM INT
 
 if [[ -f .devdeps/env.sh ]]; then source .devdeps/env.sh; fi
+# prebuilt LibTorch programs (PREBUILD_LEARN=1 perf/prebuild.sh) load this machine's torch libraries
+torch_lib=$(python3 -c 'import os, torch; print(os.path.join(os.path.dirname(torch.__file__), "lib"))' 2>/dev/null || true)
+[[ -n $torch_lib ]] && export LD_LIBRARY_PATH=$torch_lib:/usr/local/cuda/lib64${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
 export PATH=/usr/local/cuda/bin:$PATH
 jobs=$(nproc)
 # BUILD_DIR: binaries built elsewhere (perf/prebuild.sh), so a call spends

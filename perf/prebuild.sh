@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the GPU test and benchmark binaries here (the ci preset: sm_90,
-# CUDA 13, Release) into .prebuilt/, to be carried to the GPU machine with
+# CUDA 13, Release) into .prebuilt/ (with PREBUILD_LEARN=1 the learner's
+# programs too, below), to be carried to the GPU machine with
 # .devdeps: there `BUILD_DIR=.prebuilt perf/device-run.sh tests bench sanitize`
 # runs them with no compile step. They need glibc >= this machine's and the
 # libraries that .devdeps/env.sh puts on the loader path.
@@ -13,6 +14,30 @@ rm -rf .prebuilt && mkdir -p .prebuilt/tests .prebuilt/perf
 cp "$build/tests/hexnav_gpu_tests" .prebuilt/tests/
 cp "$build/perf/hexnav_bench" .prebuilt/perf/
 echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!perf/RESULTS.md' || echo -dirty)" >.prebuilt/COMMIT
+# PREBUILD_LEARN=1: also the LibTorch programs (hexnav_learn_tests,
+# hexnav_bench_learn, hexnav) against the GPU machine's PyTorch 2.11.0+cu130,
+# whose wheel (downloaded once into build/torch-2.11.0) gives the headers and
+# libraries to link; its CUDA libraries (cuDNN, cuBLAS, ...) are the GPU
+# machine's, so the link allows them undefined here. There,
+# perf/device-run.sh puts torch's library folder on the loader's path.
+if [[ ${PREBUILD_LEARN:-0} == 1 ]]; then
+  torch_dir=build/torch-2.11.0
+  if [[ ! -f $torch_dir/torch/share/cmake/Torch/TorchConfig.cmake ]]; then
+    mkdir -p "$torch_dir"
+    python3 -m pip download torch==2.11.0 --no-deps -d "$torch_dir" -q
+    (cd "$torch_dir" && python3 -m zipfile -e torch-2.11.0-*.whl . && rm -f torch-2.11.0-*.whl)
+  fi
+  cmake -S . -B build/prebuilt-learn -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_ARCHITECTURES=90 \
+    -DCMAKE_PREFIX_PATH="$PWD/$torch_dir/torch/share/cmake" -DHEXNAV_TORCH=ON -DHEXNAV_TESTS=ON -DHEXNAV_PYTHON=OFF \
+    -DHEXNAV_DISTRIBUTED=OFF -DHEXNAV_BENCHMARKS=ON "-DCMAKE_EXE_LINKER_FLAGS=-Wl,--allow-shlib-undefined" >/dev/null
+  # the test binary's own test discovery cannot run here (no CUDA libraries): ninja's exit status decides
+  ninja -C build/prebuilt-learn hexnav_learn_tests hexnav_bench_learn hexnav | tail -n 1
+  mkdir -p .prebuilt/samples
+  cp build/prebuilt-learn/tests/hexnav_learn_tests .prebuilt/tests/
+  cp build/prebuilt-learn/perf/hexnav_bench_learn .prebuilt/perf/
+  cp build/prebuilt-learn/samples/hexnav .prebuilt/samples/
+  strip .prebuilt/tests/hexnav_learn_tests .prebuilt/perf/hexnav_bench_learn .prebuilt/samples/hexnav
+fi
 ls -la .prebuilt/tests .prebuilt/perf; cat .prebuilt/COMMIT
 # The step kernels' registers and spills (ptxas -v on the same command): a
 # spill or a block fewer per SM shows up here before any device time is spent.

@@ -34,15 +34,25 @@ class HexPmaEncoder : public Encoder {
     torch::Tensor cell_valid = obs.cell_mask.to(torch::kBool);                         // [N, M]
 
     torch::Tensor cells;                                                               // [N, M, S_tri, D]
-    if (m_config.pack_slots) {
-      // the triangle encoder on the occupied slots only, and each cell's PMA
-      // over its own tokens in one fused attention (an empty cell's output
-      // is the dense one's, and masked in the grid PMA)
-      const int64_t capacity =
-          obs.tokens_per_observation > 0 ? N * obs.tokens_per_observation : occupied_slots(tri_valid);
-      const PackedTokens p = pack_tokens(obs.E, tri_valid, capacity);
+    if (m_config.pack_slots && obs.tokens_per_observation > 0) {
+      // a fixed pool of tokens (static shapes: capturable): the triangle
+      // encoder on the pool, each cell's PMA over its own tokens in one fused
+      // attention (an empty cell's output is the dense one's, masked in the
+      // grid PMA)
+      const PackedTokens p = pack_tokens(obs.E, tri_valid, N * obs.tokens_per_observation);
       torch::Tensor tokens = m_triangle_encoder(p.features);                           // [capacity, D]
       cells = m_cell_pma->forward_segments(tokens, p.offsets).view({N, M, S_tri, D});
+    } else if (m_config.pack_slots) {
+      // exact counts (read on the host): the per-cell networks on occupied
+      // cells and their triangles only, the cells padded to K slots for the
+      // masked attention. An empty cell's PMA output is masked in the grid
+      // PMA, so zero. The CPU's eager updates keep these numbers, bit for
+      // bit those of the runs before the pool (the learning test's fixed
+      // trajectory, test_learn_learns.cpp)
+      const torch::Tensor cell_slots = tri_valid.reshape({N * M, K});                  // [N*M, K]
+      const PackedCells p = pack_hex_cells(obs.E, cell_valid, cell_slots, D,
+                                           [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); });
+      cells = scatter_rows(m_cell_pma(p.tokens, p.tri_valid), p.index, N * M).view({N, M, S_tri, D});
     } else {
       torch::Tensor tokens = m_triangle_encoder(obs.E).reshape({N * M, K, D});         // [N*M, K, D]
       cells = m_cell_pma(tokens, tri_valid.reshape({N * M, K})).view({N, M, S_tri, D});

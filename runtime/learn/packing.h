@@ -5,15 +5,12 @@
 // about 3 %), and a padded slot is masked everywhere downstream. So the
 // encoders run their per-slot networks on the occupied rows only.
 // Two layouts:
-// - pack_tokens (HEX-PMA): the occupied slots of a whole batch as one token
-//   list, cell by cell, for the fused segment attention. Its capacity is
-//   either the exact count (read on the host: eager only) or a fixed pool,
-//   whose shapes never change, so a CUDA graph captures it.
-// - pack_hex_cells (HEX-ATTN) and on_rows (TRANSFORMER): occupied rows
-//   scattered back into zeros, counted on the host (eager only; a captured
-//   graph uses the dense path, ModelConfig::pack_slots).
-#include <algorithm>
-
+// - pack_tokens (HEX-PMA's fixed pool): the occupied slots of a whole batch
+//   as one token list, cell by cell, for the fused segment attention, in a
+//   pool of a fixed number of rows, so a CUDA graph captures it.
+// - pack_hex_cells (HEX-PMA's exact eager packing, HEX-ATTN) and on_rows
+//   (TRANSFORMER): occupied rows scattered back into zeros, counted on the
+//   host (eager only; a captured graph uses the pool or the dense path).
 #include <torch/types.h>
 
 namespace hexnav::learn {
@@ -76,10 +73,6 @@ inline PackedTokens pack_tokens(const torch::Tensor& E, const torch::Tensor& val
   p.dropped = dropped_slots(valid, capacity);
   return p;
 }
-
-// The occupied slots of `valid` (any shape): the exact capacity of
-// pack_tokens, read on the host (at least 1 row, so shapes stay non-empty).
-inline int64_t occupied_slots(const torch::Tensor& valid) { return std::max<int64_t>(1, valid.sum().item<int64_t>()); }
 
 // HEX's occupied cells with their triangle tokens, for the per-cell
 // networks of HEX-PMA and HEX-ATTN: of E [N, M, K, F] and the masks

@@ -163,7 +163,7 @@ TEST_CASE("pack_tokens keeps the best ranks of every cell when the pool overflow
   // of both cells and drops cell 0's rank 2.
   torch::Tensor valid = torch::tensor({1, 1, 1, 1, 1, 0}, torch::kBool).view({1, 2, 3});
   torch::Tensor E = torch::tensor({0.f, 1.f, 2.f, 10.f, 11.f, 0.f}).view({1, 2, 3, 1});
-  const PackedTokens exact = pack_tokens(E, valid, occupied_slots(valid));
+  const PackedTokens exact = pack_tokens(E, valid, 5);  // room for exactly the 5 occupied slots
   CHECK(torch::equal(exact.features.view({-1}), torch::tensor({0.f, 1.f, 2.f, 10.f, 11.f})));
   CHECK(torch::equal(exact.offsets, torch::tensor({0, 3, 5}, torch::kInt64)));
   CHECK(exact.dropped.item<int64_t>() == 0);

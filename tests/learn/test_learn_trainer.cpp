@@ -293,11 +293,11 @@ TEST_CASE("a run folder is locked while it is written: a second lock is refused 
   remove_folder(dir);
 }
 
-TEST_CASE("two trainings started on one folder: the second is refused naming the first, which finishes unharmed",
+TEST_CASE("two trainings started on one folder: the second is refused naming the first, which goes on unharmed",
           "[learn][trainer][faults]") {
   const std::string dir = fresh_dir("two-at-once");
   TrainConfig c = tiny(dir);
-  c.steps = 320;
+  c.steps = 1000000;  // the first trains until this test stops it, so the second surely meets it running
   std::ofstream(dir + ".json") << train_config_json(c);
   const std::string cli = HEXNAV_CLI;
   const pid_t first = ::fork();
@@ -322,14 +322,26 @@ TEST_CASE("two trainings started on one folder: the second is refused naming the
   CHECK(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 1);
   CHECK_THAT(read_text(second_err), Catch::Contains("is in use by another training or resume (" + holder + ")"));
+  // the first logs on after the refusal; then SIGINT stops it with a checkpoint (exit 130)
+  auto metrics_rows = [&] {
+    std::istringstream in(read_text(dir + "/metrics.csv"));
+    int64_t n = -1;  // the header
+    for (std::string row; std::getline(in, row);) ++n;
+    return n;
+  };
+  const int64_t rows_at_refusal = metrics_rows();
+  for (int i = 0; i < 600 && metrics_rows() <= std::max<int64_t>(rows_at_refusal, 0); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  CHECK(metrics_rows() > rows_at_refusal);
+  ::kill(first, SIGINT);
   int first_status = 0;
   ::waitpid(first, &first_status, 0);
   CHECK(WIFEXITED(first_status));
-  CHECK(WEXITSTATUS(first_status) == 0);
+  CHECK(WEXITSTATUS(first_status) == 130);
   // the first's run is whole: its checkpoints read back, its metrics rows count up once each
   const auto checkpoints = list_checkpoints(dir + "/checkpoints");
   REQUIRE(!checkpoints.empty());
-  CHECK(fs::path(checkpoints.back()).filename() == checkpoint_folder_name(320));
   CHECK_NOTHROW(read_checkpoint(checkpoints.back()));
   std::istringstream metrics(read_text(dir + "/metrics.csv"));
   std::string line;
