@@ -52,45 +52,30 @@ __global__ void __launch_bounds__(kSegmentThreads)
   }
 }
 
-template <template <int> class Launch, class... Args>
-void for_head_width(int32_t d, Args&&... args) {
-  switch (d) {
-    case 4: Launch<4>::run(args...); break;
-    case 8: Launch<8>::run(args...); break;
-    case 16: Launch<16>::run(args...); break;
-    default: throw Error("segment attention: head width " + std::to_string(d) + " is not built (4, 8 or 16)");
-  }
-}
-
-template <int D>
-struct Forward {
-  static void run(const SegmentAttentionArgs& a, float* out, float* lse, cudaStream_t stream) {
-    launch_kernel("segment_attention_forward_kernel", segment_attention_forward_kernel<D>, dim3(unsigned(a.segments)),
-                  dim3(kSegmentThreads), 0, stream, a, out, lse);
-  }
-};
-
-template <int D>
-struct Backward {
-  static void run(const SegmentAttentionArgs& a, const float* out, const float* lse, const float* dout,
-                  float* dq_partial, float* dk, float* dv, cudaStream_t stream) {
-    const size_t shared = size_t(a.queries) * size_t(a.heads) * sizeof(float);
-    launch_kernel("segment_attention_backward_kernel", segment_attention_backward_kernel<D>,
-                  dim3(unsigned(a.segments)), dim3(kSegmentThreads), shared, stream, a, out, lse, dout, dq_partial,
-                  dk, dv);
-  }
-};
-
 }  // namespace
 
+[[noreturn]] void head_width_not_built(int32_t d) {
+  throw Error("segment attention: head width " + std::to_string(d) + " is not built (4, 8 or 16)");
+}
+
 void launch_segment_attention_forward(const SegmentAttentionArgs& a, float* out, float* lse, cudaStream_t stream) {
-  for_head_width<Forward>(a.head_width, a, out, lse, stream);
+  const bool built = with_head_width(a.head_width, [&](auto width) {
+    launch_kernel("segment_attention_forward_kernel", segment_attention_forward_kernel<decltype(width)::value>,
+                  dim3(unsigned(a.segments)), dim3(kSegmentThreads), 0, stream, a, out, lse);
+  });
+  if (!built) head_width_not_built(a.head_width);
 }
 
 void launch_segment_attention_backward(const SegmentAttentionArgs& a, const float* out, const float* lse,
                                        const float* dout, float* dq_partial, float* dk, float* dv,
                                        cudaStream_t stream) {
-  for_head_width<Backward>(a.head_width, a, out, lse, dout, dq_partial, dk, dv, stream);
+  const size_t shared = size_t(a.queries) * size_t(a.heads) * sizeof(float);  // Dsum of each row
+  const bool built = with_head_width(a.head_width, [&](auto width) {
+    launch_kernel("segment_attention_backward_kernel", segment_attention_backward_kernel<decltype(width)::value>,
+                  dim3(unsigned(a.segments)), dim3(kSegmentThreads), shared, stream, a, out, lse, dout, dq_partial,
+                  dk, dv);
+  });
+  if (!built) head_width_not_built(a.head_width);
 }
 
 }  // namespace hexnav

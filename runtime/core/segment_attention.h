@@ -16,6 +16,7 @@
 #include <math.h>
 
 #include <cstdint>
+#include <type_traits>
 
 #include "core/hd.h"
 
@@ -102,8 +103,19 @@ HEXNAV_HD void segment_attention_dkv_token(const float* q, const float* k_t, con
   }
 }
 
-// The head widths the fused op is built for (every HEX-PMA size: the paper's
-// cell PMA has 16 heads of 4).
-inline bool segment_attention_head_width_supported(int32_t d) { return d == 4 || d == 8 || d == 16; }
+// Calls f(std::integral_constant<int, D>{}) for D = d, one of the head
+// widths the fused op is built for (every HEX-PMA size: the paper's cell PMA
+// has 16 heads of 4); false, calling nothing, for any other d.
+template <class F>
+bool with_head_width(int32_t d, F&& f) {
+  switch (d) {
+    case 4: f(std::integral_constant<int, 4>{}); return true;
+    case 8: f(std::integral_constant<int, 8>{}); return true;
+    case 16: f(std::integral_constant<int, 16>{}); return true;
+    default: return false;
+  }
+}
+
+inline bool segment_attention_head_width_supported(int32_t d) { return with_head_width(d, [](auto) {}); }
 
 }  // namespace hexnav

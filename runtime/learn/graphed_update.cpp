@@ -112,7 +112,7 @@ bool cuda_graphs_built() { return true; }
 
 GraphedUpdate::GraphedUpdate(SacAgent& agent, int warmup_updates) {
   TORCH_CHECK(agent.device().is_cuda(), "GraphedUpdate: the agent is on ", agent.device(), ", not on CUDA");
-  TORCH_CHECK(!agent.model_config().pack_slots || static_token_pool(agent), "GraphedUpdate: the agent packs its ",
+  TORCH_CHECK(!agent.model_config().pack_slots || agent.pools_tokens(), "GraphedUpdate: the agent packs its ",
               "slots (ModelConfig::pack_slots) with counts read on the host; a captured update needs the dense ",
               "encoders, or HEX-PMA with a fixed token pool (ModelConfig::update_token_capacity > 0)");
   TORCH_CHECK(warmup_updates >= 1, "GraphedUpdate: warmup_updates = ", warmup_updates, ", at least 1");
@@ -138,11 +138,6 @@ UpdateStats GraphedUpdate::update(const Batch&, const UpdateNoise&) { return {};
 bool GraphedUpdate::captured() const { return false; }
 
 #endif
-
-bool static_token_pool(const SacAgent& agent) {
-  return agent.kind() == EncoderKind::hex_pma && agent.model_config().pack_slots &&
-         agent.model_config().update_token_capacity > 0;
-}
 
 GraphedUpdate::~GraphedUpdate() = default;
 

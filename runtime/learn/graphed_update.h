@@ -19,10 +19,6 @@ namespace hexnav::learn {
 // Whether this build can capture (hexnav_learn built against a CUDA LibTorch).
 bool cuda_graphs_built();
 
-// Whether `agent`'s packed update has static shapes (HEX-PMA with
-// ModelConfig::update_token_capacity > 0).
-bool static_token_pool(const SacAgent& agent);
-
 class GraphedUpdate {
  public:
   // `agent` on a CUDA device; `warmup_updates` eager updates on the capture

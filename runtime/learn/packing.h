@@ -36,7 +36,7 @@ torch::Tensor on_rows(const torch::Tensor& x, const torch::Tensor& index, F&& f)
 }
 
 // Triangles a pool of `capacity` rows drops from `valid` [N, M, K] (bool):
-// pack_tokens' count, also without packing. 0-d int64.
+// those pack_tokens leaves out. 0-d int64.
 inline torch::Tensor dropped_slots(const torch::Tensor& valid, int64_t capacity) {
   return (valid.sum() - capacity).clamp_min(0);
 }
@@ -45,7 +45,6 @@ inline torch::Tensor dropped_slots(const torch::Tensor& valid, int64_t capacity)
 struct PackedTokens {
   torch::Tensor features;  // [capacity, F] the kept slots' features, cell by cell, slot by slot; zero rows after
   torch::Tensor offsets;   // [N*M + 1] int64: cell n*M + m holds rows offsets[n*M + m] .. offsets[n*M + m + 1] - 1
-  torch::Tensor dropped;   // 0-d int64: occupied slots that did not fit
 };
 
 // E [N, M, K, F] and valid [N, M, K] (bool) packed into `capacity` rows
@@ -70,7 +69,6 @@ inline PackedTokens pack_tokens(const torch::Tensor& E, const torch::Tensor& val
                used.unsqueeze(1).to(E.scalar_type());
   const torch::Tensor per_cell = kept.view({N * M, K}).sum(1);                               // [N*M] int64
   p.offsets = torch::cat({torch::zeros({1}, per_cell.options()), per_cell.cumsum(0)});
-  p.dropped = dropped_slots(valid, capacity);
   return p;
 }
 

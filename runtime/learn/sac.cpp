@@ -198,8 +198,7 @@ void SacAgent::reduce_gradients(DeviceAdam& optimizer) {
 
 torch::Tensor SacAgent::dropped_triangles(const Batch& batch) const {
   const int64_t per_observation = m_model.update_token_capacity;
-  const bool pooled = m_kind == EncoderKind::hex_pma && m_model.pack_slots && per_observation > 0;
-  if (!pooled) return torch::zeros({}, torch::TensorOptions().device(m_device).dtype(torch::kFloat32));
+  if (!pools_tokens()) return torch::zeros({}, torch::TensorOptions().device(m_device).dtype(torch::kFloat32));
   torch::Tensor dropped = torch::zeros({}, torch::TensorOptions().device(m_device).dtype(torch::kInt64));
   for (const ObsBatch* o : {&batch.obs, &batch.next_obs})
     dropped = dropped + dropped_slots(o->tri_mask.to(torch::kBool), o->batch_size() * per_observation);

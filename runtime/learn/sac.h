@@ -223,6 +223,11 @@ class SacAgent {
   void save(torch::serialize::OutputArchive& archive);
   void load(torch::serialize::InputArchive& archive);
 
+  // Whether update() pools HEX-PMA's tokens (ModelConfig::update_token_capacity
+  // > 0, packed slots): static shapes, and UpdateStats::dropped_triangles counts.
+  bool pools_tokens() const {
+    return m_kind == EncoderKind::hex_pma && m_model.pack_slots && m_model.update_token_capacity > 0;
+  }
   EncoderKind kind() const { return m_kind; }
   const ModelConfig& model_config() const { return m_model; }
   const SacConfig& sac_config() const { return m_sac; }

@@ -86,26 +86,6 @@ void cpu_backward(const float* q, const float* k, const float* v, const int64_t*
   });
 }
 
-template <template <int> class Fn, class... Args>
-void for_head_width(int64_t D, Args&&... args) {
-  switch (D) {
-    case 4: Fn<4>::run(args...); break;
-    case 8: Fn<8>::run(args...); break;
-    default: Fn<16>::run(args...); break;  // check_inputs admits 4, 8 and 16 only
-  }
-}
-
-template <int D>
-struct CpuForward {
-  template <class... Args>
-  static void run(Args&&... args) { cpu_forward<D>(args...); }
-};
-template <int D>
-struct CpuBackward {
-  template <class... Args>
-  static void run(Args&&... args) { cpu_backward<D>(args...); }
-};
-
 #if defined(HEXNAV_LEARN_CUDA_KERNELS)
 SegmentAttentionArgs cuda_args(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                const torch::Tensor& offsets, const Dims& d, double scale) {
@@ -139,9 +119,11 @@ std::pair<torch::Tensor, torch::Tensor> forward_pass(const torch::Tensor& q, con
     TORCH_CHECK(false, "segment_attention: this build has no CUDA kernels for the learner");
 #endif
   } else {
-    for_head_width<CpuForward>(d.D, q.data_ptr<float>(), k.data_ptr<float>(), v.data_ptr<float>(),
-                               offsets.data_ptr<int64_t>(), d, float(scale), out.data_ptr<float>(),
-                               lse.data_ptr<float>());
+    with_head_width(int32_t(d.D), [&](auto width) {  // check_inputs admitted the width
+      cpu_forward<decltype(width)::value>(q.data_ptr<float>(), k.data_ptr<float>(), v.data_ptr<float>(),
+                                          offsets.data_ptr<int64_t>(), d, float(scale), out.data_ptr<float>(),
+                                          lse.data_ptr<float>());
+    });
   }
   return {out, lse};
 }
@@ -178,10 +160,12 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
       TORCH_CHECK(false, "segment_attention: this build has no CUDA kernels for the learner");
 #endif
     } else {
-      for_head_width<CpuBackward>(d.D, q.data_ptr<float>(), k.data_ptr<float>(), v.data_ptr<float>(),
-                                  offsets.data_ptr<int64_t>(), d, float(scale), out.data_ptr<float>(),
-                                  lse.data_ptr<float>(), dout.data_ptr<float>(), dq_partial.data_ptr<float>(),
-                                  dk.data_ptr<float>(), dv.data_ptr<float>());
+      with_head_width(int32_t(d.D), [&](auto width) {
+        cpu_backward<decltype(width)::value>(q.data_ptr<float>(), k.data_ptr<float>(), v.data_ptr<float>(),
+                                             offsets.data_ptr<int64_t>(), d, float(scale), out.data_ptr<float>(),
+                                             lse.data_ptr<float>(), dout.data_ptr<float>(),
+                                             dq_partial.data_ptr<float>(), dk.data_ptr<float>(), dv.data_ptr<float>());
+      });
     }
     // the segments' shares of q's gradient, summed in a fixed order
     return {dq_partial.sum(0), dk, dv, torch::Tensor(), torch::Tensor()};

@@ -171,8 +171,7 @@ const char* kMetricColumns =
     "env_steps,wall_seconds,env_steps_per_s,updates_per_s,curriculum_mean,success_rate,collision_rate,"
     "timeout_rate,episode_length,critic_loss,actor_loss,temperature_loss,alpha,entropy,q1,discount,"
     "fresh_fraction,replay_bytes,updates,dropped_triangles";
-// Columns of runs logged before dropped_triangles (issue 31), whose updates never dropped any.
-constexpr int kColumnsBeforeDropped = 19;
+
 
 // Sums over one metrics interval (device tensors for the losses, so no update reads the host).
 struct Interval {
@@ -493,12 +492,13 @@ class Run {
     // written anew (a deleted or damaged file starts from it)
     std::ifstream in(metrics_path());
     std::string line, kept = std::string(kMetricColumns) + "\n";
+    const auto header_commas = std::count(kept.begin(), kept.end(), ',');
     while (std::getline(in, line)) {
       char* end = nullptr;
       const long long steps = std::strtoll(line.c_str(), &end, 10);
       if (end == line.c_str() || *end != ',' || steps > m_env_steps) continue;
-      // a row of a run logged before dropped_triangles: its updates dropped none
-      const bool before_dropped = std::count(line.begin(), line.end(), ',') == kColumnsBeforeDropped - 1;
+      // a row of a run logged before dropped_triangles (the last column, issue 31): its updates dropped none
+      const bool before_dropped = std::count(line.begin(), line.end(), ',') == header_commas - 1;
       kept += line + (before_dropped ? ",0\n" : "\n");
     }
     write_file_atomically(metrics_path(), kept);

@@ -209,22 +209,10 @@ std::string draw_figures(const EvalOptions& o, const std::string& json_path, con
   const std::string log = (fs::path(out) / "figures.log").string();
   if (o.plot_script.empty()) return "figures: " + run_plots({"eval", out}, log);
   if (!fs::is_regular_file(o.plot_script)) return "figures: skipped (no figure script at " + o.plot_script + ")";
-  auto quote = [](const std::string& s) {
-    std::string q = "'";
-    for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return q + "'";
-  };
-  const std::string files = log + ".out";
-  const std::string cmd = "python3 " + quote(o.plot_script) + " " + quote(json_path) + " " + quote(out) + " >" +
-                          quote(files) + " 2>" + quote(log);
-  if (std::system(cmd.c_str()) != 0) return "figures: skipped (the figure script failed; see " + log + ")";
-  std::ifstream in(files);
-  std::stringstream text;
-  text << in.rdbuf();
-  std::error_code ec;
-  fs::remove(files, ec);
-  if (fs::file_size(log, ec) == 0) fs::remove(log, ec);
-  return "figures: " + text.str();
+  std::string drawn;
+  if (!run_python({o.plot_script, json_path, out}, log, &drawn))
+    return "figures: skipped (the figure script failed; see " + log + ")";
+  return "figures: " + drawn;
 }
 
 void write_report(const EvalOptions& o, const eval::EvalReport& report, const std::string& name) {
@@ -234,9 +222,7 @@ void write_report(const EvalOptions& o, const eval::EvalReport& report, const st
   std::cout << "wrote " << json_path << " and " << name << ".csv (" << report.rows.size() << " rows, "
             << report.seconds << " s)\n";
   for (const std::string& f : eval::draw_contact_sheets(report, o.out)) std::cout << "contact sheet: " << f << "\n";
-  std::string figures = draw_figures(o, json_path, o.out);
-  while (!figures.empty() && figures.back() == '\n') figures.pop_back();
-  std::cout << figures << "\n";
+  std::cout << draw_figures(o, json_path, o.out) << "\n";  // run_python cut its trailing blanks
 }
 
 int run_eval(const EvalOptions& o) {

@@ -31,22 +31,23 @@ std::string plots_package_root() {
   return "";
 }
 
-std::string run_plots(const std::vector<std::string>& args, const std::string& log) {
+namespace {
+
+// The environment a python3 call of this program runs with.
+std::string python_environment() {
+  std::string env = "MPLBACKEND=Agg ";
   const std::string root = plots_package_root();
-  std::string env;
   if (!root.empty()) {
     const char* old = std::getenv("PYTHONPATH");
-    env = "PYTHONPATH=" + shell_quoted(root + (old && *old ? ":" + std::string(old) : std::string())) + " ";
+    env += "PYTHONPATH=" + shell_quoted(root + (old && *old ? ":" + std::string(old) : std::string())) + " ";
   }
-  env += "MPLBACKEND=Agg ";
-  const std::string probe = env + "python3 -c 'import matplotlib, hexnav.plots' >/dev/null 2>&1";
-  if (std::system(probe.c_str()) != 0) {
-    if (std::system("python3 -c 'import matplotlib' >/dev/null 2>&1") != 0)
-      return "skipped (python3 with matplotlib is not available: pip install matplotlib, or ./setup.sh)";
-    return "skipped (no hexnav Python package beside this program or on python3's path: " +
-           std::string("pip install ., or PYTHONPATH=<build>/bindings)");
-  }
-  std::string cmd = env + "python3 -m hexnav.plots";
+  return env;
+}
+
+}  // namespace
+
+bool run_python(const std::vector<std::string>& args, const std::string& log, std::string* printed) {
+  std::string cmd = python_environment() + "python3";
   for (const std::string& a : args) cmd += " " + shell_quoted(a);
   const std::string out = log + ".out";
   cmd += " >" + shell_quoted(out) + " 2>" + shell_quoted(log);
@@ -54,12 +55,26 @@ std::string run_plots(const std::vector<std::string>& args, const std::string& l
   std::ifstream in(out);
   std::stringstream text;
   text << in.rdbuf();
+  *printed = text.str();
+  while (!printed->empty() && (printed->back() == '\n' || printed->back() == ' ')) printed->pop_back();
   std::error_code ec;
   fs::remove(out, ec);
-  if (status != 0) return "skipped (python3 -m hexnav.plots failed; see " + log + ")";
-  if (fs::file_size(log, ec) == 0) fs::remove(log, ec);
-  std::string drawn = text.str();
-  while (!drawn.empty() && (drawn.back() == '\n' || drawn.back() == ' ')) drawn.pop_back();
+  if (status == 0 && fs::file_size(log, ec) == 0) fs::remove(log, ec);
+  return status == 0;
+}
+
+std::string run_plots(const std::vector<std::string>& args, const std::string& log) {
+  const std::string probe = python_environment() + "python3 -c 'import matplotlib, hexnav.plots' >/dev/null 2>&1";
+  if (std::system(probe.c_str()) != 0) {
+    if (std::system("python3 -c 'import matplotlib' >/dev/null 2>&1") != 0)
+      return "skipped (python3 with matplotlib is not available: pip install matplotlib, or ./setup.sh)";
+    return "skipped (no hexnav Python package beside this program or on python3's path: pip install ., or "
+           "PYTHONPATH=<build>/bindings)";
+  }
+  std::vector<std::string> command = {"-m", "hexnav.plots"};
+  command.insert(command.end(), args.begin(), args.end());
+  std::string drawn;
+  if (!run_python(command, log, &drawn)) return "skipped (python3 -m hexnav.plots failed; see " + log + ")";
   return drawn.empty() ? "drawn" : drawn;
 }
 

@@ -17,6 +17,11 @@ namespace hexnav::cli {
 // the figures come from are written either way.
 std::string run_plots(const std::vector<std::string>& args, const std::string& log);
 
+// Runs `python3 ARGS...` with the hexnav package beside this program on its
+// path: its output in *printed (trailing blanks cut), its errors in LOG
+// (removed when empty). Returns whether it exited 0.
+bool run_python(const std::vector<std::string>& args, const std::string& log, std::string* printed);
+
 // The folder of the hexnav package's parent beside this program, or ""
 // where there is none (python3's own path is then searched).
 std::string plots_package_root();

@@ -166,21 +166,21 @@ TEST_CASE("pack_tokens keeps the best ranks of every cell when the pool overflow
   const PackedTokens exact = pack_tokens(E, valid, 5);  // room for exactly the 5 occupied slots
   CHECK(torch::equal(exact.features.view({-1}), torch::tensor({0.f, 1.f, 2.f, 10.f, 11.f})));
   CHECK(torch::equal(exact.offsets, torch::tensor({0, 3, 5}, torch::kInt64)));
-  CHECK(exact.dropped.item<int64_t>() == 0);
+  CHECK(dropped_slots(valid, 5).item<int64_t>() == 0);
   const PackedTokens small = pack_tokens(E, valid, 4);
   CHECK(torch::equal(small.features.view({-1}), torch::tensor({0.f, 1.f, 10.f, 11.f})));
   CHECK(torch::equal(small.offsets, torch::tensor({0, 2, 4}, torch::kInt64)));
-  CHECK(small.dropped.item<int64_t>() == 1);
+  CHECK(dropped_slots(valid, 4).item<int64_t>() == 1);
   const PackedTokens roomy = pack_tokens(E, valid, 8);  // 3 zero rows of no cell after the 5 tokens
   CHECK(torch::equal(roomy.features.view({-1}), torch::tensor({0.f, 1.f, 2.f, 10.f, 11.f, 0.f, 0.f, 0.f})));
   CHECK(torch::equal(roomy.offsets, exact.offsets));
-  CHECK(roomy.dropped.item<int64_t>() == 0);
+  CHECK(dropped_slots(valid, 8).item<int64_t>() == 0);
   CHECK(dropped_slots(valid, 2).item<int64_t>() == 3);
   // over a batch: the pool of 3 keeps rank 0 of every cell of both observations first
   torch::Tensor valid2 = torch::ones({2, 2, 3}, torch::kBool);
   const PackedTokens batch = pack_tokens(torch::randn({2, 2, 3, 1}), valid2, 5);
   CHECK(torch::equal(batch.offsets, torch::tensor({0, 2, 3, 4, 5}, torch::kInt64)));
-  CHECK(batch.dropped.item<int64_t>() == 7);
+  CHECK(dropped_slots(valid2, 5).item<int64_t>() == 7);
 }
 
 TEST_CASE("HEX-PMA with a token pool equals the dense encoder, and an overflowing pool equals dense without the "
