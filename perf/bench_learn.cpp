@@ -5,7 +5,8 @@
 // training throughput those figures imply at a replay ratio; then the
 // forward time of the triangle encoders against the number of triangles.
 // Inputs are real observations of the simulator (forest and ruins).
-// Per HEX-PMA batch also the update's phases (CUDA events, eager) and the
+// Per HEX-PMA batch also the update's phases (CUDA events, eager), its
+// device time by kernel (Kineto: what bounds it), and the
 // device memory in use (cudaMemGetInfo: what NVML reports, the caching
 // allocator's reserve included) after each variant.
 //   hexnav_bench_learn [--device cuda|cpu] [--size paper|small] [--json FILE]
@@ -14,11 +15,13 @@
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -40,6 +43,7 @@
 #include <c10/cuda/CUDAGuard.h>
 #include <c10/cuda/CUDAStream.h>
 #include <cuda_runtime_api.h>
+#include <torch/csrc/autograd/profiler_kineto.h>
 #endif
 
 using namespace hexnav;
@@ -173,6 +177,73 @@ std::vector<std::pair<std::string, double>> phase_ms(SacAgent& agent, const Batc
   return out;
 }
 
+// The device time of one eager update by kernel (LibTorch's Kineto
+// profiler, CUPTI underneath), averaged over `updates` updates after two
+// warm-ups: kernels by name, most time first, with their launches per
+// update; and the totals, whose ratio is the mean kernel's duration. The
+// graphed update runs the same kernels without the host's gaps.
+nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device d, int updates) {
+  nlohmann::json out = nlohmann::json::object();
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+  if (!d.is_cuda()) return out;
+  namespace prof = torch::autograd::profiler;
+  using torch::profiler::impl::ActivityType;
+  using torch::profiler::impl::ProfilerConfig;
+  using torch::profiler::impl::ProfilerState;
+  for (int i = 0; i < 2; ++i) agent.update(batch);
+  torch::cuda::synchronize();
+  const ProfilerConfig config(ProfilerState::KINETO);
+  const std::set<ActivityType> activities{ActivityType::CPU, ActivityType::CUDA};
+  prof::prepareProfiler(config, activities);
+  prof::enableProfiler(config, activities);
+  for (int i = 0; i < updates; ++i) agent.update(batch);
+  torch::cuda::synchronize();
+  const std::unique_ptr<prof::ProfilerResult> result = prof::disableProfiler();
+  struct Sum {
+    double ns = 0;
+    int64_t launches = 0;
+  };
+  std::map<std::string, Sum> by_name;
+  double total_ns = 0;
+  int64_t launches = 0;
+  for (const prof::KinetoEvent& e : result->events()) {
+    if (e.deviceType() != c10::DeviceType::CUDA) continue;  // the device's activities: kernels, copies, sets
+    Sum& s = by_name[e.name()];
+    s.ns += double(e.durationNs());
+    s.launches += 1;
+    total_ns += double(e.durationNs());
+    launches += 1;
+  }
+  std::vector<std::pair<std::string, Sum>> sorted(by_name.begin(), by_name.end());
+  std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.second.ns > b.second.ns; });
+  nlohmann::json kernels = nlohmann::json::array();
+  for (const auto& [name, s] : sorted)
+    kernels.push_back({{"name", name.substr(0, 160)},
+                       {"ms_per_update", s.ns * 1e-6 / updates},
+                       {"launches_per_update", double(s.launches) / updates}});
+  out["device_ms_per_update"] = total_ns * 1e-6 / updates;
+  out["launches_per_update"] = double(launches) / updates;
+  out["kernels"] = kernels;
+#else
+  (void)agent, (void)batch, (void)d, (void)updates;
+#endif
+  return out;
+}
+
+// The profile's ten costliest kernels, printed.
+void print_kernel_profile(const nlohmann::json& p, int64_t batch) {
+  if (!p.contains("kernels")) return;
+  std::printf("\n  kernel profile at batch %lld: %.3f ms of device time in %.0f launches per update (mean %.1f us)\n",
+              (long long)batch, p["device_ms_per_update"].get<double>(), p["launches_per_update"].get<double>(),
+              1e3 * p["device_ms_per_update"].get<double>() / std::max(1.0, p["launches_per_update"].get<double>()));
+  int shown = 0;
+  for (const auto& k : p["kernels"]) {
+    if (shown++ == 12) break;
+    std::printf("    %8.3f ms %6.0fx  %.90s\n", k["ms_per_update"].get<double>(), k["launches_per_update"].get<double>(),
+                k["name"].get<std::string>().c_str());
+  }
+}
+
 // One update replayed as a CUDA graph; 0 where LibTorch has no CUDA graphs.
 double graph_update_seconds(SacAgent& agent, Batch& batch, torch::Device d, double seconds) {
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -267,8 +338,8 @@ int main(int argc, char** argv) {
   double seconds = 1.0;
   std::vector<double> replay_ratios = {64, 1};
   int64_t token_capacity = 256, dense_max_batch = 1024, reference_batch = 16;
-  std::string reference_path;
-  bool triangle_curve = true;
+  std::string reference_path, precision = "fp32";
+  bool triangle_curve = true, kernel_profiles = true;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));
   app.add_option("--size", size_name, "paper or small")->check(CLI::IsMember({"paper", "small"}));
   app.add_option("--encoders", encoders, "comma-separated encoders");
@@ -276,11 +347,14 @@ int main(int argc, char** argv) {
   app.add_option("--deploy-envs", deploy_envs, "B of the batch-B deployment figure");
   app.add_option("--replay-ratios", replay_ratios, "replay ratios of the throughput figure")->delimiter(',');
   app.add_option("--seconds", seconds, "seconds per measurement");
+  app.add_option("--precision", precision, "CUDA matrix maths, as hexnav train's: fp32 or tf32")
+      ->check(CLI::IsMember({"fp32", "tf32"}));
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--token-capacity", token_capacity, "HEX-PMA's pooled update: tokens per observation")
       ->check(CLI::Range(int64_t(1), int64_t(1536)));
   app.add_option("--dense-max-batch", dense_max_batch, "the dense update only up to this batch (its memory)");
   app.add_flag("!--no-triangle-curve", triangle_curve, "skip the forward time against the triangles in view");
+  app.add_flag("!--no-kernel-profile", kernel_profiles, "skip the pooled update's profile by kernel (Kineto)");
   app.add_option("--write-reference", reference_path, "write perf/torch_twin.py --check's reference and stop");
   app.add_option("--reference-batch", reference_batch, "the reference's batch")->check(CLI::Range(int64_t(1), int64_t(4096)));
   CLI11_PARSE(app, argc, argv);
@@ -296,9 +370,9 @@ int main(int argc, char** argv) {
                       std::min(token_capacity, model_config(size).M * model_config(size).K_cell), d);
       return 0;
     }
-    if (d.is_cuda()) {  // the networks' precision setting is issue 18's; float32 here
-      at::globalContext().setAllowTF32CuBLAS(false);
-      at::globalContext().setAllowTF32CuDNN(false);
+    if (d.is_cuda()) {  // hexnav train's --precision: fp32 (its default) or tf32
+      at::globalContext().setAllowTF32CuBLAS(precision == "tf32");
+      at::globalContext().setAllowTF32CuDNN(precision == "tf32");
     }
     nlohmann::json rows = nlohmann::json::array();
     // deploy@N: one env step (which builds the next observation) plus the
@@ -310,7 +384,7 @@ int main(int argc, char** argv) {
     for (std::string name; std::getline(names, name, ',');) {
       const EncoderKind kind = parse_encoder_kind(name);
       const ParameterReport params = parameter_report(kind, model_config(size));
-      nlohmann::json row = {{"encoder", name}, {"device", device}, {"size", size_name},
+      nlohmann::json row = {{"encoder", name}, {"device", device}, {"size", size_name}, {"precision", precision},
                             {"actor_parameters", params.actor_total}, {"critic_parameters", params.critic_total}};
       SacAgent agent(kind, model_config(size), SacConfig{}, d);
       // A captured graph cannot hold the packed encoders' host-read counts.
@@ -341,6 +415,7 @@ int main(int argc, char** argv) {
                   (long long)params.critic_total, row["step_act_ms_b1"].get<double>(), row["act_ms_bB"].get<double>(),
                   row["step_act_ms_bB"].get<double>());
       nlohmann::json updates = nlohmann::json::array();
+      std::vector<std::pair<int64_t, nlohmann::json>> profiles;
       for (int64_t b : batches) {
         TrainConfig c = run_of(kind, size, device, int32_t(b));
         Batch batch = batch_of(c, d);
@@ -367,6 +442,10 @@ int main(int argc, char** argv) {
           nlohmann::json phases = nlohmann::json::object();
           for (const auto& [phase, ms] : phase_ms(*pooled_agent, batch, d, 10)) phases[phase] = ms;
           u["pooled_eager_phase_ms"] = phases;
+          if (kernel_profiles) {
+            u["pooled_kernel_profile"] = kernel_profile(*pooled_agent, batch, d, 3);
+            profiles.push_back({b, u["pooled_kernel_profile"]});
+          }
         }
         // env-steps/s with updates at replay ratio r, batch b: each env step
         // costs r / b updates; the env's own step at B = deploy_envs.
@@ -386,6 +465,7 @@ int main(int argc, char** argv) {
       }
       row["updates"] = updates;
       std::printf("\n");
+      for (const auto& [b, p] : profiles) print_kernel_profile(p, b);
       rows.push_back(row);
     }
     // Fig. 10: the actor's forward against the triangles in view (real

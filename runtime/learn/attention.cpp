@@ -118,8 +118,8 @@ torch::Tensor AttentionBlockImpl::forward_segments(const torch::Tensor& x, const
 }
 
 torch::Tensor AttentionBlockImpl::finish(const torch::Tensor& x, const torch::Tensor& attended) {
-  torch::Tensor h = m_norm_attention(x + attended);               // [B, L, D]
-  return m_norm_output(h + activate(m_feed_forward(h), m_act));  // [B, L, D]
+  torch::Tensor h = apply_layer_norm(m_norm_attention, x + attended);               // [B, L, D]
+  return apply_layer_norm(m_norm_output, h + activate(m_feed_forward(h), m_act));  // [B, L, D]
 }
 
 torch::Tensor make_learned_tokens(int64_t count, int64_t width) {

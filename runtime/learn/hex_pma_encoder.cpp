@@ -3,6 +3,8 @@
 // cross-attention and the output mixing.
 #include <torch/torch.h>
 
+#include <algorithm>
+
 #include "learn/attention.h"
 #include "learn/encoder.h"
 #include "learn/mlp.h"
@@ -34,21 +36,24 @@ class HexPmaEncoder : public Encoder {
     torch::Tensor cell_valid = obs.cell_mask.to(torch::kBool);                         // [N, M]
 
     torch::Tensor cells;                                                               // [N, M, S_tri, D]
-    if (m_config.pack_slots && obs.tokens_per_observation > 0) {
-      // a fixed pool of tokens (static shapes: capturable): the triangle
-      // encoder on the pool, each cell's PMA over its own tokens in one fused
-      // attention (an empty cell's output is the dense one's, masked in the
-      // grid PMA)
-      const PackedTokens p = pack_tokens(obs.E, tri_valid, N * obs.tokens_per_observation);
+    if (m_config.pack_slots && (obs.tokens_per_observation > 0 || obs.E.is_cuda())) {
+      // the batch's tokens in one list: the triangle encoder on the list,
+      // each cell's PMA over its own tokens in one fused attention (an empty
+      // cell's output is the dense one's, masked in the grid PMA). A fixed
+      // pool (static shapes: capturable) where the batch has one, else on
+      // CUDA exactly the batch's tokens (their count read on the host)
+      const int64_t capacity = obs.tokens_per_observation > 0 ? N * obs.tokens_per_observation
+                                                              : std::max<int64_t>(1, tri_valid.sum().item<int64_t>());
+      const PackedTokens p = pack_tokens(obs.E, tri_valid, capacity);
       torch::Tensor tokens = m_triangle_encoder(p.features);                           // [capacity, D]
       cells = m_cell_pma->forward_segments(tokens, p.offsets).view({N, M, S_tri, D});
     } else if (m_config.pack_slots) {
-      // exact counts (read on the host): the per-cell networks on occupied
-      // cells and their triangles only, the cells padded to K slots for the
-      // masked attention. An empty cell's PMA output is masked in the grid
-      // PMA, so zero. The CPU's eager updates keep these numbers, bit for
-      // bit those of the runs before the pool (the learning test's fixed
-      // trajectory, test_learn_learns.cpp)
+      // the CPU's exact counts (read on the host): the per-cell networks on
+      // occupied cells and their triangles only, the cells padded to K slots
+      // for the masked attention. An empty cell's PMA output is masked in
+      // the grid PMA, so zero. The CPU's eager passes keep these numbers,
+      // bit for bit those of the runs before the pool (the learning test's
+      // fixed trajectory, test_learn_learns.cpp)
       const torch::Tensor cell_slots = tri_valid.reshape({N * M, K});                  // [N*M, K]
       const PackedCells p = pack_hex_cells(obs.E, cell_valid, cell_slots, D,
                                            [&](const torch::Tensor& rows) { return m_triangle_encoder(rows); });

@@ -2,6 +2,8 @@
 
 #include <torch/nn/functional/activation.h>
 
+#include "learn/norm_act.h"
+
 namespace hexnav::learn {
 
 torch::Tensor activate(const torch::Tensor& x, Activation act) {
@@ -13,7 +15,15 @@ ResidualLayerImpl::ResidualLayerImpl(int64_t width, Activation act) : m_act(act)
   m_linear = register_module("linear", torch::nn::Linear(width, width));
 }
 
+torch::Tensor apply_layer_norm(torch::nn::LayerNorm& norm, const torch::Tensor& x) {
+  if (!norm_act_fused(x)) return norm(x);
+  return norm_act(x, norm->weight, norm->bias, norm->options.eps(), AfterNorm::identity);
+}
+
 torch::Tensor ResidualLayerImpl::forward(const torch::Tensor& x) {
+  if (norm_act_fused(x))
+    return residual_norm_act_linear(x, m_norm->weight, m_norm->bias, m_norm->options.eps(), after_norm(m_act),
+                                    m_linear->weight, m_linear->bias);
   return x + m_linear(activate(m_norm(x), m_act));
 }
 
@@ -28,7 +38,7 @@ MlpImpl::MlpImpl(int64_t in, int64_t width, int64_t layers, Activation act) : m_
 torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
   torch::Tensor y = m_input(x);
   for (const auto& layer : *m_residual) y = layer->as<ResidualLayer>()->forward(y);
-  return m_final_norm(y);
+  return apply_layer_norm(m_final_norm, y);
 }
 
 ProjectedMlpImpl::ProjectedMlpImpl(int64_t in, int64_t width, int64_t layers, int64_t out, Activation act) {

@@ -15,7 +15,13 @@ namespace hexnav::learn {
 // act(x), elementwise: SiLU or ReLU.
 torch::Tensor activate(const torch::Tensor& x, Activation act);
 
-// One pre-LN residual layer: x + Linear(act(LN(x))), width preserved.
+// norm(x): on CUDA in float32 the fused kernel of learn/norm_act.h (the same
+// function, one pass each way), elsewhere the module itself.
+torch::Tensor apply_layer_norm(torch::nn::LayerNorm& norm, const torch::Tensor& x);
+
+// One pre-LN residual layer: x + Linear(act(LN(x))), width preserved (on
+// CUDA in float32 learn/norm_act.h's fused layer, which keeps only x for the
+// backward pass).
 class ResidualLayerImpl : public torch::nn::Module {
  public:
   ResidualLayerImpl(int64_t width, Activation act);

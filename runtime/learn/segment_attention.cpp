@@ -186,16 +186,23 @@ torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, 
 torch::Tensor segment_attention_reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                           const torch::Tensor& offsets, double scale) {
   const Dims d = check_inputs(q, k, v, offsets);
-  const torch::Tensor t = torch::arange(d.T, offsets.options()).unsqueeze(0);                  // [1, T]
-  const torch::Tensor in_segment = (t >= offsets.narrow(0, 0, d.C).unsqueeze(1)) &
-                                   (t < offsets.narrow(0, 1, d.C).unsqueeze(1));               // [C, T]
-  torch::Tensor scores = torch::einsum("lhd,thd->lht", {q, k}) * scale;                        // [L, H, T]
-  scores = scores.unsqueeze(0).masked_fill(in_segment.logical_not().view({d.C, 1, 1, d.T}),
-                                           q.scalar_type() == torch::kFloat64 ? std::numeric_limits<double>::lowest()
-                                                                              : std::numeric_limits<float>::lowest());
+  // each segment's tokens gathered into [C, S] rows of the longest segment's
+  // length S, the rest masked: linear in the tokens, unlike a [C, T] mask
+  const torch::Tensor starts = offsets.narrow(0, 0, d.C), lengths = offsets.narrow(0, 1, d.C) - starts;   // [C]
+  const int64_t S = d.C == 0 ? 0 : lengths.max().item<int64_t>();
+  const torch::Tensor j = torch::arange(S, offsets.options()).unsqueeze(0);                              // [1, S]
+  const torch::Tensor in_segment = j < lengths.unsqueeze(1);                                              // [C, S]
+  const torch::Tensor token = torch::where(in_segment, starts.unsqueeze(1) + j, torch::zeros_like(j)).reshape({-1});
+  auto gather = [&](const torch::Tensor& t) { return t.index_select(0, token).view({d.C, S, t.size(1), t.size(2)}); };
+  const torch::Tensor ks = gather(k), vs = gather(v);                                                      // [C, S, H, D]
+  torch::Tensor scores = torch::einsum("lhd,cshd->clhs", {q, ks}) * scale;                                // [C, L, H, S]
+  const torch::Tensor valid = in_segment.view({d.C, 1, 1, S});
+  scores = scores.masked_fill(valid.logical_not(), q.scalar_type() == torch::kFloat64
+                                                       ? std::numeric_limits<double>::lowest()
+                                                       : std::numeric_limits<float>::lowest());
   // an empty segment's row is uniform here; the product with the mask zeroes it
-  torch::Tensor weights = torch::softmax(scores, -1) * in_segment.view({d.C, 1, 1, d.T}).to(scores.scalar_type());
-  return torch::einsum("clht,thd->clhd", {weights, v});                                        // [C, L, H, D]
+  const torch::Tensor weights = torch::softmax(scores, -1) * valid.to(scores.scalar_type());
+  return torch::einsum("clhs,cshd->clhd", {weights, vs});                                                 // [C, L, H, D]
 }
 
 }  // namespace hexnav::learn

@@ -243,10 +243,11 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
   if (!cuda_or_skip()) return;
   ModelConfig dense = model_config(ModelSize::small);
   dense.pack_slots = false;
-  // HEX-PMA's packed tokens in a fixed pool (static shapes): 48 of the 128
-  // slots an observation, fewer than random_obs fills, so the pool overflows
+  // HEX-PMA's packed tokens in a fixed pool (static shapes): 32 of the 128
+  // slots an observation, fewer than random_obs fills (0.6 x 0.6 of them, 46
+  // on average), so the pool overflows
   ModelConfig pooled = model_config(ModelSize::small);
-  pooled.update_token_capacity = 48;
+  pooled.update_token_capacity = 32;
   std::vector<std::pair<EncoderKind, ModelConfig>> cases;
   for (EncoderKind kind : all_encoder_kinds()) cases.push_back({kind, dense});
   cases.push_back({EncoderKind::hex_pma, pooled});

@@ -1,0 +1,200 @@
+// The fused LayerNorm + activation (kernels/norm_act_launch.h): a warp per
+// row with the row's features in registers (lane l holds features l, l + 32,
+// ...: every load and store is a whole 128-byte line). The backward pass
+// sums the parameters' gradients per block in registers and shared memory in
+// a fixed order, and the caller sums the blocks: no atomics, so a run
+// repeats bit for bit.
+#include <algorithm>
+#include <string>
+
+#include "core/error.h"
+#include "device/launch.cuh"
+#include "norm_act_launch.h"
+
+namespace hexnav {
+
+namespace {
+
+constexpr int kWarpsPerBlock = 8;
+constexpr int kNormActThreads = kWarpsPerBlock * 32;
+
+__device__ inline float warp_sum(float v) {
+  for (int offset = 16; offset > 0; offset >>= 1) v += __shfl_xor_sync(0xffffffffu, v, offset);
+  return v;
+}
+
+__device__ inline float sigmoid(float a) { return 1.0f / (1.0f + expf(-a)); }
+
+template <NormActivation Act>
+__device__ inline float activate(float a) {
+  if constexpr (Act == NormActivation::silu) return a * sigmoid(a);
+  if constexpr (Act == NormActivation::relu) return a > 0.0f ? a : 0.0f;
+  return a;
+}
+
+// d act(a) / d a
+template <NormActivation Act>
+__device__ inline float activate_slope(float a) {
+  if constexpr (Act == NormActivation::silu) {
+    const float s = sigmoid(a);
+    return s * (1.0f + a * (1.0f - s));
+  }
+  if constexpr (Act == NormActivation::relu) return a > 0.0f ? 1.0f : 0.0f;
+  return 1.0f;
+}
+
+// A row's features into v (0 past the width); its mean and rstd.
+template <int kPerLane>
+__device__ inline void load_row(const NormActArgs& a, int64_t row, int lane, float (&v)[kPerLane], float& mean,
+                                float& rstd) {
+  const float* x = a.x + row * a.width;
+  float sum = 0.0f;
+#pragma unroll
+  for (int i = 0; i < kPerLane; ++i) {
+    const int c = lane + 32 * i;
+    v[i] = c < a.width ? x[c] : 0.0f;
+    sum += v[i];
+  }
+  mean = warp_sum(sum) / float(a.width);
+  float squares = 0.0f;
+#pragma unroll
+  for (int i = 0; i < kPerLane; ++i) {
+    const float d = lane + 32 * i < a.width ? v[i] - mean : 0.0f;
+    squares += d * d;
+  }
+  rstd = rsqrtf(warp_sum(squares) / float(a.width) + a.eps);
+}
+
+template <int kPerLane, NormActivation Act>
+__global__ void __launch_bounds__(kNormActThreads)
+    norm_act_forward_kernel(NormActArgs a, float* y, float* mean_out, float* rstd_out) {
+  const int64_t row = int64_t(blockIdx.x) * kWarpsPerBlock + threadIdx.x / 32;
+  const int lane = int(threadIdx.x % 32);
+  if (row >= a.rows) return;
+  float v[kPerLane], mean, rstd;
+  load_row(a, row, lane, v, mean, rstd);
+  float* out = y + row * a.width;
+#pragma unroll
+  for (int i = 0; i < kPerLane; ++i) {
+    const int c = lane + 32 * i;
+    if (c < a.width) out[c] = activate<Act>((v[i] - mean) * rstd * a.gamma[c] + a.beta[c]);
+  }
+  if (lane == 0) {
+    mean_out[row] = mean;
+    rstd_out[row] = rstd;
+  }
+}
+
+// Rows each backward block takes: at least a row per warp, and at most 4096
+// blocks, so the partial sums stay small.
+int64_t rows_per_backward_block(int64_t rows) {
+  constexpr int64_t kMaxBlocks = 4096;
+  const int64_t per_block = (rows + kMaxBlocks - 1) / kMaxBlocks;
+  return std::max<int64_t>(kWarpsPerBlock, (per_block + kWarpsPerBlock - 1) / kWarpsPerBlock * kWarpsPerBlock);
+}
+
+template <int kPerLane, NormActivation Act>
+__global__ void __launch_bounds__(kNormActThreads)
+    norm_act_backward_kernel(NormActArgs a, const float* dy, const float* mean_in, const float* rstd_in,
+                             const float* residual, float* dx, float* dgamma_partial, float* dbeta_partial,
+                             int64_t rows_per_block) {
+  __shared__ float dgamma_warp[kWarpsPerBlock][kNormActMaxWidth];
+  __shared__ float dbeta_warp[kWarpsPerBlock][kNormActMaxWidth];
+  const int warp = int(threadIdx.x / 32), lane = int(threadIdx.x % 32);
+  float dgamma[kPerLane] = {}, dbeta[kPerLane] = {};
+  const int64_t first = int64_t(blockIdx.x) * rows_per_block;
+  const int64_t last = first + rows_per_block < a.rows ? first + rows_per_block : a.rows;
+  const float inv_width = 1.0f / float(a.width);
+  for (int64_t row = first + warp; row < last; row += kWarpsPerBlock) {
+    const float* x = a.x + row * a.width;
+    const float* g_out = dy + row * a.width;
+    const float mean = mean_in[row], rstd = rstd_in[row];
+    float u[kPerLane], g[kPerLane], sum_g = 0.0f, sum_gu = 0.0f;
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) {
+      const int c = lane + 32 * i;
+      u[i] = g[i] = 0.0f;
+      if (c >= a.width) continue;
+      u[i] = (x[c] - mean) * rstd;
+      const float da = g_out[c] * activate_slope<Act>(u[i] * a.gamma[c] + a.beta[c]);
+      dgamma[i] += da * u[i];
+      dbeta[i] += da;
+      g[i] = da * a.gamma[c];
+      sum_g += g[i];
+      sum_gu += g[i] * u[i];
+    }
+    sum_g = warp_sum(sum_g) * inv_width;
+    sum_gu = warp_sum(sum_gu) * inv_width;
+    float* out = dx + row * a.width;
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) {
+      const int c = lane + 32 * i;
+      if (c < a.width)
+        out[c] = rstd * (g[i] - sum_g - u[i] * sum_gu) + (residual != nullptr ? residual[row * a.width + c] : 0.0f);
+    }
+  }
+#pragma unroll
+  for (int i = 0; i < kPerLane; ++i) {
+    const int c = lane + 32 * i;
+    if (c < a.width) {
+      dgamma_warp[warp][c] = dgamma[i];
+      dbeta_warp[warp][c] = dbeta[i];
+    }
+  }
+  __syncthreads();
+  for (int c = int(threadIdx.x); c < a.width; c += kNormActThreads) {
+    float sg = 0.0f, sb = 0.0f;
+    for (int w = 0; w < kWarpsPerBlock; ++w) {  // in warp order: the same sum every run
+      sg += dgamma_warp[w][c];
+      sb += dbeta_warp[w][c];
+    }
+    dgamma_partial[int64_t(blockIdx.x) * a.width + c] = sg;
+    dbeta_partial[int64_t(blockIdx.x) * a.width + c] = sb;
+  }
+}
+
+// f(per-lane features, activation) for the built widths and activations.
+template <class F>
+void with_norm_act(const NormActArgs& a, F&& f) {
+  if (a.width < 1 || a.width > kNormActMaxWidth)
+    throw Error("norm_act: width " + std::to_string(a.width) + " is not built (1 .. 256)");
+  auto by_act = [&](auto per_lane) {
+    switch (a.act) {
+      case NormActivation::identity: f(per_lane, std::integral_constant<NormActivation, NormActivation::identity>{}); return;
+      case NormActivation::silu: f(per_lane, std::integral_constant<NormActivation, NormActivation::silu>{}); return;
+      case NormActivation::relu: f(per_lane, std::integral_constant<NormActivation, NormActivation::relu>{}); return;
+    }
+    throw Error("norm_act: unknown activation " + std::to_string(int(a.act)));
+  };
+  if (a.width <= 32) by_act(std::integral_constant<int, 1>{});
+  else if (a.width <= 64) by_act(std::integral_constant<int, 2>{});
+  else if (a.width <= 128) by_act(std::integral_constant<int, 4>{});
+  else by_act(std::integral_constant<int, 8>{});
+}
+
+}  // namespace
+
+void launch_norm_act_forward(const NormActArgs& a, float* y, float* mean, float* rstd, cudaStream_t stream) {
+  with_norm_act(a, [&](auto per_lane, auto act) {
+    launch_kernel("norm_act_forward_kernel", norm_act_forward_kernel<decltype(per_lane)::value, decltype(act)::value>,
+                  dim3(unsigned((a.rows + kWarpsPerBlock - 1) / kWarpsPerBlock)), dim3(kNormActThreads), 0, stream, a,
+                  y, mean, rstd);
+  });
+}
+
+int32_t norm_act_backward_blocks(int64_t rows) {
+  const int64_t per_block = rows_per_backward_block(rows);
+  return int32_t((rows + per_block - 1) / per_block);
+}
+
+void launch_norm_act_backward(const NormActArgs& a, const float* dy, const float* mean, const float* rstd,
+                              const float* residual, float* dx, float* dgamma_partial, float* dbeta_partial,
+                              cudaStream_t stream) {
+  with_norm_act(a, [&](auto per_lane, auto act) {
+    launch_kernel("norm_act_backward_kernel", norm_act_backward_kernel<decltype(per_lane)::value, decltype(act)::value>,
+                  dim3(unsigned(norm_act_backward_blocks(a.rows))), dim3(kNormActThreads), 0, stream, a, dy, mean,
+                  rstd, residual, dx, dgamma_partial, dbeta_partial, rows_per_backward_block(a.rows));
+  });
+}
+
+}  // namespace hexnav

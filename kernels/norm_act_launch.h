@@ -1,0 +1,48 @@
+#pragma once
+// Launchers of the fused LayerNorm + activation of the learner's MLP blocks
+// (issue 31; runtime/learn/norm_act.h wraps them as differentiable LibTorch
+// ops). A warp per row, the row in registers: one read and one write of the
+// activations where LibTorch's LayerNorm and activation make two each, and a
+// backward that needs only the input and the per-row statistics.
+// CUDA-free header.
+#include <cuda_runtime_api.h>
+
+#include <cstdint>
+
+namespace hexnav {
+
+// The activation after the norm.
+enum class NormActivation : int32_t { identity = 0, silu = 1, relu = 2 };
+
+// Widths the kernels hold in registers: up to 32 x 8 features a row.
+constexpr int32_t kNormActMaxWidth = 256;
+
+struct NormActArgs {
+  const float* x = nullptr;      // [rows, width] device, row-major
+  const float* gamma = nullptr;  // [width] the norm's weight
+  const float* beta = nullptr;   // [width] the norm's bias
+  int64_t rows = 0;
+  int32_t width = 0;             // 1 .. kNormActMaxWidth
+  float eps = 1e-5f;
+  NormActivation act = NormActivation::identity;
+};
+
+// y = act(gamma * (x - mean) * rstd + beta) [rows, width], with each row's
+// mean and rstd = 1 / sqrt(var + eps) [rows] (the biased variance, as
+// LayerNorm's).
+void launch_norm_act_forward(const NormActArgs& a, float* y, float* mean, float* rstd, cudaStream_t stream);
+
+// Blocks of the backward pass for `rows` rows: the rows of
+// dgamma_partial and dbeta_partial, whose column sums (taken by the caller in
+// a fixed order: no atomics) are the parameters' gradients.
+int32_t norm_act_backward_blocks(int64_t rows);
+
+// From dy [rows, width] (the gradient of y) and the forward's mean and rstd:
+// dx [rows, width] (plus `residual` [rows, width] where it is not null: a
+// residual branch's gradient, added in the same pass), and each block's
+// partial sums of dgamma and dbeta [norm_act_backward_blocks(rows), width].
+void launch_norm_act_backward(const NormActArgs& a, const float* dy, const float* mean, const float* rstd,
+                              const float* residual, float* dx, float* dgamma_partial, float* dbeta_partial,
+                              cudaStream_t stream);
+
+}  // namespace hexnav
