@@ -337,7 +337,7 @@ int main(int argc, char** argv) {
   int32_t deploy_envs = 1024;
   double seconds = 1.0;
   std::vector<double> replay_ratios = {64, 1};
-  int64_t token_capacity = 256, dense_max_batch = 1024, reference_batch = 16;
+  int64_t token_capacity = 192, dense_max_batch = 1024, reference_batch = 16;
   std::string reference_path, precision = "fp32";
   bool triangle_curve = true, kernel_profiles = true;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));

@@ -3,8 +3,12 @@
 # .devdeps carried), the GPU tests, the compute-sanitizer subset, the Python
 # CUDA tests and the benchmark; logs and JSON under $OUT, a short table last.
 #   perf/device-run.sh [stage ...]   stages: build tests sanitize python bench (default: all), train, resume, eval, learnbench, dist,
-#                                    sanitize_train, bench_ab, widths, profile, source
+#                                    sanitize_learn, sanitize_train, bench_ab, widths, profile, source
 #   tests: the [gpu] cases one process each, GPU_TEST_JOBS (6) at a time; sanitize: the four tools side by side
+#   sanitize_learn: each compute-sanitizer tool over the learner's fused-op CUDA tests ("the fused*": the
+#          segment attention, the norm + activation); every kernel instrumented (a kernel filter hides the
+#          writes of the kernels it leaves out, and initcheck then reports their outputs unwritten),
+#          racecheck only hexnav's kernels (LibTorch's shared-memory kernels take minutes under it)
 #   sanitize_train: each compute-sanitizer tool over a short CUDA training run (SANITIZE_TRAIN_UPDATES updates, small
 #          networks), its errors counted per kernel by perf/sanitizer_report.py (hexnav's kernels decide)
 #   bench_ab: this build's hexnav_bench and the AB_BENCH binaries at AB_ENVS, interleaved AB_REPEATS (3) times, medians
@@ -54,7 +58,7 @@ backtrace() {
 summary() {
   echo
   echo "== hexnav device run ($(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -n1)), $(( $(date +%s) - t_start )) s =="
-  for k in configure build gpu_tests torch_tests learn_tests train train_resume pyexample eval learnbench twin dist_tests_nccl_1 dist_tests_gloo_2 dist_time_nccl_1 dist_time_gloo_2 sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck sanitize_train_memcheck sanitize_train_racecheck sanitize_train_initcheck sanitize_train_synccheck pytest bench baseline bench_ab widths profile source; do
+  for k in configure build gpu_tests torch_tests learn_tests train train_resume pyexample eval learnbench twin dist_tests_nccl_1 dist_tests_gloo_2 dist_time_nccl_1 dist_time_gloo_2 sanitize_memcheck sanitize_racecheck sanitize_initcheck sanitize_synccheck sanitize_learn_memcheck sanitize_learn_racecheck sanitize_learn_initcheck sanitize_learn_synccheck sanitize_train_memcheck sanitize_train_racecheck sanitize_train_initcheck sanitize_train_synccheck pytest bench baseline bench_ab widths profile source; do
     [[ -n ${result[$k]:-} ]] && printf "%-20s %s\n" "$k" "${result[$k]}"
   done
   if [[ -f $OUT/bench.json ]]; then
@@ -186,6 +190,19 @@ if has sanitize; then
     echo "== $tool"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|failed|passed" "$OUT/sanitize_$tool.log" | head -n 5
   done
   echo "sanitizers done after $(( $(date +%s) - t_start )) s"
+fi
+
+if has sanitize_learn; then
+  for tool in $sanitizer_tools; do
+    only_ours=(); [[ $tool == racecheck ]] && only_ours=(--kernel-name kns=hexnav)
+    timeout ${SANITIZE_LEARN_TIMEOUT:-200} compute-sanitizer --tool $tool --error-exitcode 9 "${only_ours[@]}" \
+      "$build/tests/hexnav_learn_tests" "the fused*" >"$OUT/sanitize_learn_$tool.log" 2>&1 &
+    sanitize_pid[$tool]=$!
+  done
+  for tool in $sanitizer_tools; do
+    wait ${sanitize_pid[$tool]} && result[sanitize_learn_$tool]=clean || result[sanitize_learn_$tool]=FAILED
+    echo "== fused ops under $tool"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|test cases|All tests" "$OUT/sanitize_learn_$tool.log" | head -n 3
+  done
 fi
 
 if has sanitize_train; then

@@ -1050,7 +1050,7 @@ def parse_args(argv):
     p.add_argument("--warmup", type=int, default=3, help="updates before timing (compile and CUDA graph capture)")
     p.add_argument("--size", default="paper", choices=("paper", "small"), help="network size (timing, self-test)")
     p.add_argument("--tokens-per-observation", type=int, default=None,
-                   help="packed: T_cap = batch * this (timing default 256, at most M * K_cell; "
+                   help="packed: T_cap = batch * this (timing default 192, at most M * K_cell; "
                         "self-test default 0 = a dense reference)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--check", metavar="FILE", help="compare two updates with a hexnav reference archive")
@@ -1069,9 +1069,9 @@ def main(argv=None):
                               args.seed)
     if args.check:
         return run_check(args.check, torch.device(args.device or "cpu"))
-    if args.tokens_per_observation is None:  # 256, or every slot where an observation has fewer
+    if args.tokens_per_observation is None:  # hexnav train's 192, or every slot where an observation has fewer
         model = model_config(args.size)
-        args.tokens_per_observation = min(256, model.M * model.K_cell)
+        args.tokens_per_observation = min(192, model.M * model.K_cell)
     if args.tokens_per_observation < 1:
         raise SystemExit("--tokens-per-observation must be at least 1 for the packed variants")
     device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))

@@ -24,8 +24,9 @@ namespace hexnav::learn {
 torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                 const torch::Tensor& offsets, double scale);
 
-// The same function in plain LibTorch ops over a dense [C, T] mask (memory
-// C x T x L x H: for tests), the twin the fused op is checked against.
+// The same function in plain LibTorch ops, each segment's tokens gathered
+// into rows of the longest segment's length (memory C x S_max x L x H), the
+// twin the fused op is checked against.
 torch::Tensor segment_attention_reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                           const torch::Tensor& offsets, double scale);
 

@@ -61,7 +61,7 @@ struct TrainConfig {
   bool cuda_graph = true;         // CUDA, one process: each update replayed as a captured graph (HEX-PMA:
                                   // packed tokens in a fixed pool; other encoders: dense slots); false, or
                                   // on the CPU: eager, the encoders on occupied slots only
-  int64_t token_capacity = 256;   // HEX-PMA's graphed update: triangle tokens per observation its batch pools
+  int64_t token_capacity = 192;   // HEX-PMA's graphed update: triangle tokens per observation its batch pools
                                   // (ModelConfig::update_token_capacity); a batch with more drops its lowest
                                   // ranks, counted in metrics.csv's dropped_triangles. Forest+ruins hold
                                   // about 136 (perf/RESULTS.md lists every family's)
