@@ -25,7 +25,7 @@ DeviceAdam::DeviceAdam(std::vector<torch::Tensor> params, double lr, double beta
   adopt_parameters();
 }
 
-void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat, torch::Tensor* flat_gradients) {
+void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat) {
   torch::NoGradGuard no_grad;
   int64_t offset = 0;
   for (auto& p : params) {
@@ -42,19 +42,37 @@ void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat,
       stride *= sizes[d];
     }
     p.set_(flat.storage(), flat.storage_offset() + offset, sizes, strides);
-    if (flat_gradients) p.mutable_grad() = flat_gradients->narrow(0, offset, n).view(sizes);
     offset += n;
   }
   TORCH_CHECK(offset == flat.numel(), "flatten_parameters: ", offset, " parameter values for a buffer of ",
               flat.numel());
 }
 
-void DeviceAdam::adopt_parameters() { flatten_parameters(m_params, m_flat_parameters, &m_flat_gradients); }
+void DeviceAdam::adopt_parameters() {
+  flatten_parameters(m_params, m_flat_parameters);
+  zero_grad();
+}
 
-void DeviceAdam::zero_grad() { m_flat_gradients.zero_(); }
+void DeviceAdam::zero_grad() {
+  for (torch::Tensor& p : m_params) p.mutable_grad() = torch::Tensor();
+  m_gathered = false;
+}
+
+torch::Tensor& DeviceAdam::gather_gradients() {
+  if (m_gathered) return m_flat_gradients;
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> pieces;
+  pieces.reserve(m_params.size());
+  for (const torch::Tensor& p : m_params)
+    pieces.push_back(p.grad().defined() ? p.grad().reshape({-1}) : torch::zeros({p.numel()}, m_flat_gradients.options()));
+  torch::cat_out(m_flat_gradients, pieces, 0);
+  m_gathered = true;
+  return m_flat_gradients;
+}
 
 void DeviceAdam::step() {
   torch::NoGradGuard no_grad;
+  gather_gradients();
   m_step.add_(1.0);
   if (m_flat_parameters.is_cuda()) {
     // one kernel for the whole buffer; it reads the step and does not advance it

@@ -2,8 +2,11 @@
 // Adam whose whole state lives on the parameters' device, so that a step can
 // be captured in a CUDA graph (LEARNER-NOTES: torch::optim::Adam keeps its
 // step count on the host and cannot be). The parameters are re-pointed into
-// one flat buffer and their gradients are views of another, which is also
-// the buffer a multi-GPU all-reduce sums (DESIGN section 5, "Multi-GPU").
+// one flat buffer; their gradients, which autograd creates (a parameter's
+// first gradient is taken over with no kernel), are gathered into another
+// by one concatenation, the buffer a multi-GPU all-reduce sums (DESIGN
+// section 5, "Multi-GPU") and the step reads. Gradients that stayed views of
+// that buffer would cost an add kernel per parameter and backward pass.
 // The maths is torch.optim.Adam's (no weight decay, no AMSGrad):
 //   m <- b1 m + (1 - b1) g,  v <- b2 v + (1 - b2) g^2,  t <- t + 1,
 //   p <- p - lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps).
@@ -15,11 +18,9 @@
 namespace hexnav::learn {
 
 // Copies the values of `params` (float32, one device) into `flat` [P] and
-// re-points each parameter into it (and, where `flat_gradients` is given,
-// each .grad() into that buffer), in order: one buffer that one kernel can
-// update and one collective can reduce.
-void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat,
-                        torch::Tensor* flat_gradients = nullptr);
+// re-points each parameter into it, in order: one buffer that one kernel
+// can update.
+void flatten_parameters(std::vector<torch::Tensor>& params, torch::Tensor& flat);
 
 class DeviceAdam {
  public:
@@ -28,10 +29,16 @@ class DeviceAdam {
   DeviceAdam(std::vector<torch::Tensor> params, double lr, double beta1 = 0.9, double beta2 = 0.999,
              double eps = 1e-8);
 
-  // Zeroes the flat gradient buffer (every parameter's .grad() is a view of it).
+  // Drops every parameter's gradient (.grad() undefined): the next backward
+  // pass's become theirs.
   void zero_grad();
-  // One Adam step from the gradients in the flat buffer. No host reads, no
-  // allocation that depends on values: capturable. On CUDA it is
+  // The parameters' gradients since zero_grad, gathered into the flat
+  // gradient buffer [P] (a parameter without one contributes zeros) and
+  // returned; once per zero_grad (later calls return the buffer as it is).
+  torch::Tensor& gather_gradients();
+  // One Adam step from the gathered gradients (gather_gradients first, where
+  // it has not run since zero_grad). No host reads, no allocation that
+  // depends on values: capturable. On CUDA it is
   // LibTorch's fused Adam (one kernel, at::_fused_adam_) on the flat
   // buffers; on the CPU the same maths in tensor ops.
   void step();
@@ -49,7 +56,7 @@ class DeviceAdam {
   void load(torch::serialize::InputArchive& archive);
 
   torch::Tensor& flat_parameters() { return m_flat_parameters; }  // [P] float32
-  torch::Tensor& flat_gradients() { return m_flat_gradients; }    // [P] float32
+  torch::Tensor& flat_gradients() { return m_flat_gradients; }    // [P] float32, as last gathered
   const torch::Tensor& step_count() const { return m_step; }      // 0-d float32, on the device
   int64_t size() const { return m_flat_parameters.numel(); }
 
@@ -61,6 +68,7 @@ class DeviceAdam {
   torch::Tensor m_exp_avg;          // [P] first moment
   torch::Tensor m_exp_avg_sq;       // [P] second moment
   torch::Tensor m_step;             // 0-d float32, steps taken
+  bool m_gathered = false;          // gather_gradients has run since zero_grad
 };
 
 }  // namespace hexnav::learn

@@ -193,7 +193,7 @@ torch::Tensor SacAgent::standard_normal(int64_t rows) {
 }
 
 void SacAgent::reduce_gradients(DeviceAdam& optimizer) {
-  if (m_reduce_gradients) m_reduce_gradients(optimizer.flat_gradients());
+  if (m_reduce_gradients) m_reduce_gradients(optimizer.gather_gradients());
 }
 
 torch::Tensor SacAgent::dropped_triangles(const Batch& batch) const {

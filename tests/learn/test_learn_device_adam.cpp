@@ -48,7 +48,7 @@ TEST_CASE("DeviceAdam follows torch::optim::Adam step for step") {
   CHECK(worst < 1e-5);
 }
 
-TEST_CASE("DeviceAdam's parameters and gradients are views of its flat buffers") {
+TEST_CASE("DeviceAdam's parameters are views of its flat buffer, and their gradients are gathered into another") {
   test::deterministic_setup(41);
   Mlp mlp(3, 8, 2, Activation::silu);
   std::vector<torch::Tensor> before;
@@ -62,14 +62,20 @@ TEST_CASE("DeviceAdam's parameters and gradients are views of its flat buffers")
   }
   CHECK(adam.size() == total);
   mlp(torch::randn({4, 3})).sum().backward();
-  mlp(torch::randn({4, 3})).sum().backward();  // accumulates in place
-  double grad_sum = 0.0;
-  for (auto& p : params) grad_sum += p.grad().abs().sum().item<double>();
-  CHECK(adam.flat_gradients().abs().sum().item<double>() == Approx(grad_sum));
+  mlp(torch::randn({4, 3})).sum().backward();  // autograd accumulates the two
+  std::vector<torch::Tensor> flat_pieces;
+  for (auto& p : params) flat_pieces.push_back(p.grad().reshape({-1}));
+  CHECK(torch::equal(adam.gather_gradients(), torch::cat(flat_pieces)));
   adam.flat_parameters().add_(1.0);
   CHECK(torch::equal(params[0], before[0] + 1.0));
   adam.zero_grad();
-  for (auto& p : params) CHECK(p.grad().abs().max().item<double>() == 0.0);
+  for (auto& p : params) CHECK_FALSE(p.grad().defined());
+  // a parameter without a gradient (the last one's is dropped here) gathers zeros
+  (mlp(torch::randn({4, 3})) * 0.0).sum().backward();
+  params.back().mutable_grad() = torch::Tensor();
+  const torch::Tensor& gathered = adam.gather_gradients();
+  CHECK(gathered.narrow(0, adam.size() - params.back().numel(), params.back().numel()).abs().max().item<double>() == 0.0);
+  CHECK(torch::isfinite(gathered).all().item<bool>());
 }
 
 TEST_CASE("DeviceAdam's state saved and loaded continues bit for bit") {
