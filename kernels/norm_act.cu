@@ -158,11 +158,12 @@ template <class F>
 void with_norm_act(const NormActArgs& a, F&& f) {
   if (a.width < 1 || a.width > kNormActMaxWidth)
     throw Error("norm_act: width " + std::to_string(a.width) + " is not built (1 .. 256)");
+  using Act = NormActivation;
   auto by_act = [&](auto per_lane) {
     switch (a.act) {
-      case NormActivation::identity: f(per_lane, std::integral_constant<NormActivation, NormActivation::identity>{}); return;
-      case NormActivation::silu: f(per_lane, std::integral_constant<NormActivation, NormActivation::silu>{}); return;
-      case NormActivation::relu: f(per_lane, std::integral_constant<NormActivation, NormActivation::relu>{}); return;
+      case Act::identity: return f(per_lane, std::integral_constant<Act, Act::identity>{});
+      case Act::silu: return f(per_lane, std::integral_constant<Act, Act::silu>{});
+      case Act::relu: return f(per_lane, std::integral_constant<Act, Act::relu>{});
     }
     throw Error("norm_act: unknown activation " + std::to_string(int(a.act)));
   };

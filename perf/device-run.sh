@@ -178,32 +178,28 @@ fi
 
 sanitizer_tools="memcheck racecheck initcheck synccheck"
 declare -A sanitize_pid
-if has sanitize; then
-  # the four tools side by side, each over the [sanitize] cases
+# sanitize_cases NAME SECONDS BINARY FILTER [TOOLS]: the four tools side by
+# side over one test binary's cases, logs NAME_tool.log, results NAME_tool;
+# the TOOLS named check hexnav's kernels only (--kernel-name kns=hexnav)
+sanitize_cases() {
+  local name=$1 seconds=$2 binary=$3 filter=$4 ours_only=" ${5:-} " tool
   for tool in $sanitizer_tools; do
-    timeout ${SANITIZE_TIMEOUT:-60} compute-sanitizer --tool $tool --error-exitcode 9 "$build/tests/hexnav_gpu_tests" "[sanitize]" \
-      >"$OUT/sanitize_$tool.log" 2>&1 &
+    local only_ours=(); [[ $ours_only == *" $tool "* ]] && only_ours=(--kernel-name kns=hexnav)
+    timeout "$seconds" compute-sanitizer --tool $tool --error-exitcode 9 "${only_ours[@]}" "$binary" "$filter" \
+      >"$OUT/${name}_$tool.log" 2>&1 &
     sanitize_pid[$tool]=$!
   done
   for tool in $sanitizer_tools; do
-    wait ${sanitize_pid[$tool]} && result[sanitize_$tool]=clean || result[sanitize_$tool]=FAILED
-    echo "== $tool"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|failed|passed" "$OUT/sanitize_$tool.log" | head -n 5
+    wait ${sanitize_pid[$tool]} && result[${name}_$tool]=clean || result[${name}_$tool]=FAILED
+    echo "== $name: $tool"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|failed|passed|test cases" "$OUT/${name}_$tool.log" | head -n 5
   done
+}
+if has sanitize; then
+  sanitize_cases sanitize ${SANITIZE_TIMEOUT:-60} "$build/tests/hexnav_gpu_tests" "[sanitize]"
   echo "sanitizers done after $(( $(date +%s) - t_start )) s"
 fi
-
-if has sanitize_learn; then
-  for tool in $sanitizer_tools; do
-    only_ours=(); [[ $tool == racecheck ]] && only_ours=(--kernel-name kns=hexnav)
-    timeout ${SANITIZE_LEARN_TIMEOUT:-200} compute-sanitizer --tool $tool --error-exitcode 9 "${only_ours[@]}" \
-      "$build/tests/hexnav_learn_tests" "the fused*" >"$OUT/sanitize_learn_$tool.log" 2>&1 &
-    sanitize_pid[$tool]=$!
-  done
-  for tool in $sanitizer_tools; do
-    wait ${sanitize_pid[$tool]} && result[sanitize_learn_$tool]=clean || result[sanitize_learn_$tool]=FAILED
-    echo "== fused ops under $tool"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|test cases|All tests" "$OUT/sanitize_learn_$tool.log" | head -n 3
-  done
-fi
+# every kernel instrumented but for racecheck (LibTorch's shared-memory kernels take minutes under it)
+has sanitize_learn && sanitize_cases sanitize_learn ${SANITIZE_LEARN_TIMEOUT:-200} "$build/tests/hexnav_learn_tests" "the fused*" racecheck
 
 if has sanitize_train; then
   # Each tool over a short CUDA training run (small networks, about

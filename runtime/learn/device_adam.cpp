@@ -64,7 +64,8 @@ torch::Tensor& DeviceAdam::gather_gradients() {
   std::vector<torch::Tensor> pieces;
   pieces.reserve(m_params.size());
   for (const torch::Tensor& p : m_params)
-    pieces.push_back(p.grad().defined() ? p.grad().reshape({-1}) : torch::zeros({p.numel()}, m_flat_gradients.options()));
+    pieces.push_back(p.grad().defined() ? p.grad().reshape({-1})
+                                        : torch::zeros({p.numel()}, m_flat_gradients.options()));
   torch::cat_out(m_flat_gradients, pieces, 0);
   m_gathered = true;
   return m_flat_gradients;

@@ -177,7 +177,8 @@ torch::Tensor norm_act_reference(const torch::Tensor& x, const torch::Tensor& we
 torch::Tensor norm_act(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias, double eps,
                        AfterNorm act) {
   check_norm(x, weight, bias, "norm_act");
-  if (!norm_act_fused(x) || weight.scalar_type() != x.scalar_type()) return norm_act_reference(x, weight, bias, eps, act);
+  if (!norm_act_fused(x) || weight.scalar_type() != x.scalar_type())
+    return norm_act_reference(x, weight, bias, eps, act);
   return NormActFunction::apply(x, weight, bias, eps, int64_t(act));
 }
 

@@ -30,6 +30,18 @@
 
 namespace hexnav::learn::test {
 
+// What f() throws as a c10::Error (LibTorch's TORCH_CHECK), without the
+// backtrace; "no error" where it returns.
+template <class F>
+std::string torch_error_message(F&& f) {
+  try {
+    f();
+  } catch (const c10::Error& e) {
+    return std::string(e.what_without_backtrace());
+  }
+  return std::string("no error");
+}
+
 // Removes a test's folder and everything in it, or throws naming what it
 // could not remove. learn::remove_tree, never std::filesystem::remove_all,
 // which crashes under PyTorch 2.11's LibTorch (learn/checkpoint_files.h).

@@ -74,7 +74,8 @@ TEST_CASE("DeviceAdam's parameters are views of its flat buffer, and their gradi
   (mlp(torch::randn({4, 3})) * 0.0).sum().backward();
   params.back().mutable_grad() = torch::Tensor();
   const torch::Tensor& gathered = adam.gather_gradients();
-  CHECK(gathered.narrow(0, adam.size() - params.back().numel(), params.back().numel()).abs().max().item<double>() == 0.0);
+  const int64_t last = params.back().numel();
+  CHECK(gathered.narrow(0, adam.size() - last, last).abs().max().item<double>() == 0.0);
   CHECK(torch::isfinite(gathered).all().item<bool>());
 }
 

@@ -74,17 +74,9 @@ TEST_CASE("norm_act and residual_norm_act_linear on the CPU are LibTorch's Layer
 
 TEST_CASE("norm_act and residual_norm_act_linear refuse bad shapes, naming them") {
   const Params p = random_params({3, 8}, torch::kCPU);
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const c10::Error& e) {
-      return std::string(e.what_without_backtrace());
-    }
-    return std::string("no error");
-  };
-  CHECK_THAT(message([&] { norm_act(p.x, torch::ones({7}), p.norm_bias, 1e-5, AfterNorm::silu); }),
+  CHECK_THAT(test::torch_error_message([&] { norm_act(p.x, torch::ones({7}), p.norm_bias, 1e-5, AfterNorm::silu); }),
              Catch::Contains("must be [8]"));
-  CHECK_THAT(message([&] {
+  CHECK_THAT(test::torch_error_message([&] {
                residual_norm_act_linear(p.x, p.norm_weight, p.norm_bias, 1e-5, AfterNorm::silu, torch::ones({8, 4}),
                                         p.linear_bias);
              }),
@@ -126,7 +118,9 @@ TEST_CASE("the fused norm + activation and residual layer on CUDA equal their tw
   // rows of a constant: variance 0, rstd = 1 / sqrt(eps), finite gradients
   Params constant = random_params({4, 64}, torch::kCUDA);
   constant.x = torch::full({4, 64}, 2.5, constant.x.options());
-  auto fused_norm = [&](const std::vector<torch::Tensor>& t) { return norm_act(t[0], t[1], t[2], 1e-5, AfterNorm::silu); };
+  auto fused_norm = [&](const std::vector<torch::Tensor>& t) {
+    return norm_act(t[0], t[1], t[2], 1e-5, AfterNorm::silu);
+  };
   auto reference_norm = [&](const std::vector<torch::Tensor>& t) {
     return norm_act_reference(t[0], t[1], t[2], 1e-5, AfterNorm::silu);
   };

@@ -115,25 +115,22 @@ TEST_CASE("the fused segment attention repeats bit for bit on the CPU with sever
 
 TEST_CASE("the fused segment attention refuses bad inputs, naming them") {
   const torch::Tensor q = torch::randn({2, 2, 4}), k = torch::randn({3, 2, 4}), offsets = torch::tensor({0, 2, 3});
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const c10::Error& e) {
-      return std::string(e.what_without_backtrace());
-    }
-    return std::string("no error");
-  };
-  CHECK_THAT(message([&] { segment_attention(torch::randn({2, 2, 5}), torch::randn({3, 2, 5}), torch::randn({3, 2, 5}),
-                                             offsets, 1.0); }),
+  CHECK_THAT(test::torch_error_message([&] {
+               segment_attention(torch::randn({2, 2, 5}), torch::randn({3, 2, 5}), torch::randn({3, 2, 5}), offsets,
+                                 1.0);
+             }),
              Catch::Contains("head width 5"));
-  CHECK_THAT(message([&] { segment_attention(q.to(torch::kFloat64), k, k, offsets, 1.0); }),
+  CHECK_THAT(test::torch_error_message([&] { segment_attention(q.to(torch::kFloat64), k, k, offsets, 1.0); }),
              Catch::Contains("one floating type"));
-  CHECK_THAT(message([&] { segment_attention(q.to(torch::kInt64), k.to(torch::kInt64), k.to(torch::kInt64), offsets,
-                                             1.0); }),
+  CHECK_THAT(test::torch_error_message([&] {
+               segment_attention(q.to(torch::kInt64), k.to(torch::kInt64), k.to(torch::kInt64), offsets, 1.0);
+             }),
              Catch::Contains("one floating type"));
-  CHECK_THAT(message([&] { segment_attention(q, k, k, offsets.to(torch::kInt32), 1.0); }),
+  CHECK_THAT(test::torch_error_message([&] { segment_attention(q, k, k, offsets.to(torch::kInt32), 1.0); }),
              Catch::Contains("offsets must be [C + 1] int64"));
-  CHECK_THAT(message([&] { segment_attention(q, torch::randn({3, 4, 4}), torch::randn({3, 4, 4}), offsets, 1.0); }),
+  CHECK_THAT(test::torch_error_message([&] {
+               segment_attention(q, torch::randn({3, 4, 4}), torch::randn({3, 4, 4}), offsets, 1.0);
+             }),
              Catch::Contains("disagree on heads"));
 }
 
