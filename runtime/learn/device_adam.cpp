@@ -74,6 +74,7 @@ torch::Tensor& DeviceAdam::gather_gradients() {
 void DeviceAdam::step() {
   torch::NoGradGuard no_grad;
   gather_gradients();
+  m_gathered = false;  // a later step without zero_grad gathers what the gradients hold then
   m_step.add_(1.0);
   if (m_flat_parameters.is_cuda()) {
     // one kernel for the whole buffer; it reads the step and does not advance it

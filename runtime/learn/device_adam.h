@@ -32,9 +32,10 @@ class DeviceAdam {
   // Drops every parameter's gradient (.grad() undefined): the next backward
   // pass's become theirs.
   void zero_grad();
-  // The parameters' gradients since zero_grad, gathered into the flat
-  // gradient buffer [P] (a parameter without one contributes zeros) and
-  // returned; once per zero_grad (later calls return the buffer as it is).
+  // The parameters' gradients, gathered into the flat gradient buffer [P]
+  // (a parameter without one contributes zeros) and returned; once until
+  // the next zero_grad or step (later calls return the buffer as it is, so
+  // an all-reduce's sum in it is what the step reads).
   torch::Tensor& gather_gradients();
   // One Adam step from the gathered gradients (gather_gradients first, where
   // it has not run since zero_grad). No host reads, no allocation that
@@ -68,7 +69,7 @@ class DeviceAdam {
   torch::Tensor m_exp_avg;          // [P] first moment
   torch::Tensor m_exp_avg_sq;       // [P] second moment
   torch::Tensor m_step;             // 0-d float32, steps taken
-  bool m_gathered = false;          // gather_gradients has run since zero_grad
+  bool m_gathered = false;          // gather_gradients has run since zero_grad or step
 };
 
 }  // namespace hexnav::learn

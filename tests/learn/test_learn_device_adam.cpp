@@ -77,6 +77,15 @@ TEST_CASE("DeviceAdam's parameters are views of its flat buffer, and their gradi
   const int64_t last = params.back().numel();
   CHECK(gathered.narrow(0, adam.size() - last, last).abs().max().item<double>() == 0.0);
   CHECK(torch::isfinite(gathered).all().item<bool>());
+  // a step consumes what it gathered: a backward after it without zero_grad
+  // adds to the gradients, and the next gather takes the sum
+  adam.zero_grad();
+  mlp(torch::randn({4, 3})).sum().backward();
+  adam.step();
+  mlp(torch::randn({4, 3})).sum().backward();
+  std::vector<torch::Tensor> accumulated;
+  for (auto& p : params) accumulated.push_back(p.grad().reshape({-1}));
+  CHECK(torch::equal(adam.gather_gradients(), torch::cat(accumulated)));
 }
 
 TEST_CASE("DeviceAdam's state saved and loaded continues bit for bit") {
