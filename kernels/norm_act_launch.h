@@ -14,23 +14,31 @@ namespace hexnav {
 // The activation after the norm.
 enum class NormActivation : int32_t { identity = 0, silu = 1, relu = 2 };
 
+// How a tensor of the op stores its values; the maths is float32 either way.
+enum class NormActStorage : int32_t { f32 = 0, bf16 = 1 };
+
 // Widths the kernels hold in registers: up to 32 x 8 features a row.
 constexpr int32_t kNormActMaxWidth = 256;
 
+// x (and a residual gradient and dx) are stored as x_storage; y and dy as
+// y_storage: float32 and float32, float32 and bfloat16 (a float32 residual
+// stream feeding a bfloat16 product), or bfloat16 and bfloat16.
 struct NormActArgs {
-  const float* x = nullptr;      // [rows, width] device, row-major
+  const void* x = nullptr;       // [rows, width] device, row-major
   const float* gamma = nullptr;  // [width] the norm's weight
   const float* beta = nullptr;   // [width] the norm's bias
   int64_t rows = 0;
   int32_t width = 0;             // 1 .. kNormActMaxWidth
   float eps = 1e-5f;
   NormActivation act = NormActivation::identity;
+  NormActStorage x_storage = NormActStorage::f32;
+  NormActStorage y_storage = NormActStorage::f32;
 };
 
 // y = act(gamma * (x - mean) * rstd + beta) [rows, width], with each row's
 // mean and rstd = 1 / sqrt(var + eps) [rows] (the biased variance, as
 // LayerNorm's).
-void launch_norm_act_forward(const NormActArgs& a, float* y, float* mean, float* rstd, cudaStream_t stream);
+void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, cudaStream_t stream);
 
 // Blocks of the backward pass for `rows` rows: the rows of
 // dgamma_partial and dbeta_partial, whose column sums (taken by the caller in
@@ -41,8 +49,8 @@ int32_t norm_act_backward_blocks(int64_t rows);
 // dx [rows, width] (plus `residual` [rows, width] where it is not null: a
 // residual branch's gradient, added in the same pass), and each block's
 // partial sums of dgamma and dbeta [norm_act_backward_blocks(rows), width].
-void launch_norm_act_backward(const NormActArgs& a, const float* dy, const float* mean, const float* rstd,
-                              const float* residual, float* dx, float* dgamma_partial, float* dbeta_partial,
+void launch_norm_act_backward(const NormActArgs& a, const void* dy, const float* mean, const float* rstd,
+                              const void* residual, void* dx, float* dgamma_partial, float* dbeta_partial,
                               cudaStream_t stream);
 
 }  // namespace hexnav

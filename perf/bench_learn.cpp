@@ -347,8 +347,8 @@ int main(int argc, char** argv) {
   app.add_option("--deploy-envs", deploy_envs, "B of the batch-B deployment figure");
   app.add_option("--replay-ratios", replay_ratios, "replay ratios of the throughput figure")->delimiter(',');
   app.add_option("--seconds", seconds, "seconds per measurement");
-  app.add_option("--precision", precision, "CUDA matrix maths, as hexnav train's: fp32 or tf32")
-      ->check(CLI::IsMember({"fp32", "tf32"}));
+  app.add_option("--precision", precision, "CUDA networks' maths, as hexnav train's: fp32, tf32 or bf16")
+      ->check(CLI::IsMember({"fp32", "tf32", "bf16"}));
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--token-capacity", token_capacity, "HEX-PMA's pooled update: tokens per observation")
       ->check(CLI::Range(int64_t(1), int64_t(1536)));
@@ -370,10 +370,12 @@ int main(int argc, char** argv) {
                       std::min(token_capacity, model_config(size).M * model_config(size).K_cell), d);
       return 0;
     }
-    if (d.is_cuda()) {  // hexnav train's --precision: fp32 (its default) or tf32
+    if (d.is_cuda()) {  // hexnav train's --precision: fp32 (its default), tf32 or bf16
       at::globalContext().setAllowTF32CuBLAS(precision == "tf32");
       at::globalContext().setAllowTF32CuDNN(precision == "tf32");
     }
+    SacConfig sac;
+    sac.bf16 = precision == "bf16";
     nlohmann::json rows = nlohmann::json::array();
     // deploy@N: one env step (which builds the next observation) plus the
     // actor's forward for N environments; fwd@B: the forward alone.
@@ -386,16 +388,16 @@ int main(int argc, char** argv) {
       const ParameterReport params = parameter_report(kind, model_config(size));
       nlohmann::json row = {{"encoder", name}, {"device", device}, {"size", size_name}, {"precision", precision},
                             {"actor_parameters", params.actor_total}, {"critic_parameters", params.critic_total}};
-      SacAgent agent(kind, model_config(size), SacConfig{}, d);
+      SacAgent agent(kind, model_config(size), sac, d);
       // A captured graph cannot hold the packed encoders' host-read counts.
       ModelConfig dense = model_config(size);
       dense.pack_slots = false;
-      SacAgent dense_agent(kind, dense, SacConfig{}, d);
+      SacAgent dense_agent(kind, dense, sac, d);
       // HEX-PMA's packed tokens in a fixed pool: the update a graph captures
       ModelConfig pooled = model_config(size);
       pooled.update_token_capacity = std::min(token_capacity, pooled.M * pooled.K_cell);
       std::unique_ptr<SacAgent> pooled_agent;
-      if (kind == EncoderKind::hex_pma) pooled_agent = std::make_unique<SacAgent>(kind, pooled, SacConfig{}, d);
+      if (kind == EncoderKind::hex_pma) pooled_agent = std::make_unique<SacAgent>(kind, pooled, sac, d);
       // Deployment: one env step (which builds the next observation) and one
       // forward of the actor, at B = 1 and B = deploy_envs.
       for (int32_t B : {1, deploy_envs}) {
@@ -475,7 +477,7 @@ int main(int argc, char** argv) {
     for (const std::string name : {"hex-pma", "hex-attn", "transformer"}) {
       if (!triangle_curve || encoders.find(name) == std::string::npos) continue;
       const EncoderKind kind = parse_encoder_kind(name);
-      SacAgent agent(kind, model_config(size), SacConfig{}, d);
+      SacAgent agent(kind, model_config(size), sac, d);
       ObsBatch obs = env_observations(run_of(kind, size, device, deploy_envs));
       torch::NoGradGuard no_grad;
       nlohmann::json curve = nlohmann::json::array();

@@ -13,7 +13,8 @@
 #          networks), its errors counted per kernel by perf/sanitizer_report.py (hexnav's kernels decide)
 #   bench_ab: this build's hexnav_bench and the AB_BENCH binaries at AB_ENVS, interleaved AB_REPEATS (3) times, medians
 #   eval: hexnav eval on CUDA of the train stage's run (three splits, the difficulty grid, the references), eval.tar.gz
-#   learnbench: hexnav_bench_learn (the learner's compute profile, issue 18) as learn_bench.json
+#   learnbench: hexnav_bench_learn (the learner's compute profile, issue 18) as learn_bench.json, once per
+#          LEARNBENCH_PRECISIONS (fp32; "fp32 bf16": learn_bench_bf16.json too)
 #   twin: perf/torch_twin.py (the learner in PyTorch, issue 31) at TWIN_BATCHES as twin.json; with learnbench's
 #         reference update (build/device-reference/reference.pt), its --check
 #   train: a HEX-PMA run of TRAIN_STEPS (2e4) environment steps on CUDA; with resume, a resume to TRAIN_RESUME_STEPS;
@@ -343,10 +344,16 @@ fi
 # hexnav's reference update for the twin's --check (paper size; too large to come back)
 reference=build/device-reference/reference.pt
 if has learnbench; then
-  timeout ${LEARNBENCH_TIMEOUT:-240} "$build/perf/hexnav_bench_learn" --device cuda --seconds ${LEARNBENCH_SECONDS:-0.5} \
-    --encoders ${LEARNBENCH_ENCODERS:-hex-pma,hex-attn,transformer,impala,impoola} \
-    --batches ${LEARNBENCH_BATCHES:-64,256,1024,4096} --json "$OUT/learn_bench.json" ${LEARNBENCH_ARGS:-} \
-    2>&1 | tee "$OUT/learnbench.log" && result[learnbench]=ok || result[learnbench]=FAILED
+  # LEARNBENCH_PRECISIONS (fp32): one run a precision (fp32 tf32 bf16), each
+  # its learn_bench[_PRECISION].json, in this call
+  result[learnbench]=ok
+  for precision in ${LEARNBENCH_PRECISIONS:-fp32}; do
+    suffix=$([[ $precision == fp32 ]] || echo "_$precision")
+    timeout ${LEARNBENCH_TIMEOUT:-240} "$build/perf/hexnav_bench_learn" --device cuda --seconds ${LEARNBENCH_SECONDS:-0.5} \
+      --encoders ${LEARNBENCH_ENCODERS:-hex-pma,hex-attn,transformer,impala,impoola} --precision "$precision" \
+      --batches ${LEARNBENCH_BATCHES:-64,256,1024,4096} --json "$OUT/learn_bench$suffix.json" ${LEARNBENCH_ARGS:-} \
+      2>&1 | tee -a "$OUT/learnbench.log" || result[learnbench]="FAILED ($precision)"
+  done
   mkdir -p "$(dirname "$reference")"
   "$build/perf/hexnav_bench_learn" --device cuda --write-reference "$reference" --reference-batch 64 \
     >>"$OUT/learnbench.log" 2>&1 || result[learnbench]+=", reference FAILED"

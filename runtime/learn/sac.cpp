@@ -1,16 +1,29 @@
 #include "learn/sac.h"
 
 #include <cmath>
+#include <optional>
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
+#include "learn/autocast.h"
+#include "learn/branches.h"
 #include "learn/packing.h"
 #include "tensors/torch_tensors.h"
 
 namespace hexnav::learn {
 
 // ---------------------------------------------------------------- maths
+
+namespace {
+
+// A network's bfloat16 output (bf16 autocast) in float32 for the losses and
+// sampling; any other type as it is (the saliency maps' float64 included).
+torch::Tensor wide(const torch::Tensor& t) {
+  return t.scalar_type() == torch::kBFloat16 ? t.to(torch::kFloat32) : t;
+}
+
+}  // namespace
 
 torch::Tensor squash_log_std(const torch::Tensor& raw) {
   return kLogStdMin + 0.5 * (kLogStdMax - kLogStdMin) * (torch::tanh(raw) + 1.0);
@@ -68,7 +81,7 @@ PolicyHeadImpl::PolicyHeadImpl(const ModelConfig& c, int64_t h_width, Activation
 
 std::pair<torch::Tensor, torch::Tensor> PolicyHeadImpl::forward(const torch::Tensor& h) {
   torch::Tensor x = m_mlp(h);                    // [N, policy_width]
-  return {m_mean(x), squash_log_std(m_log_std(x))};  // [N, A], [N, A]
+  return {wide(m_mean(x)), squash_log_std(wide(m_log_std(x)))};  // [N, A], [N, A]
 }
 
 QHeadImpl::QHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
@@ -81,7 +94,7 @@ QHeadImpl::QHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
 
 torch::Tensor QHeadImpl::forward(const torch::Tensor& h, const torch::Tensor& action) {
   torch::Tensor x = torch::cat({h, m_action_encoder(action)}, -1);  // [N, h_width + action width]
-  return m_q(m_mixing(x)).squeeze(-1);                               // [N]
+  return wide(m_q(m_mixing(x))).squeeze(-1);                         // [N]
 }
 
 Activation critic_activation(EncoderKind kind) {
@@ -170,6 +183,9 @@ SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& 
   }
   for (auto& p : m_target_critic->parameters()) p.set_requires_grad(false);
 
+  TORCH_CHECK(!sac.bf16 || (m_device.is_cuda() && bf16_autocast_available()),
+              "SacConfig.bf16 (precision \"bf16\") needs a CUDA device and LibTorch 2.x; this agent is on ", m_device,
+              bf16_autocast_available() ? "" : " with LibTorch 1.x");
   m_log_alpha = torch::full({}, std::log(sac.initial_alpha), torch::TensorOptions().device(device)).requires_grad_(true);
   m_generator = make_sampling_generator(device, sac.seed);
   m_actor_optimizer = std::make_unique<DeviceAdam>(m_actor->parameters(), sac.actor_lr);
@@ -247,17 +263,37 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor alpha = m_log_alpha.exp().detach();  // 0-d
   stats.alpha = alpha;
 
-  // Critic step.
+  // Critic step. The target's two no-grad pieces (the actor's next action,
+  // the target critics' encoding of x') run beside the critics' forward pass
+  // on x: on CUDA three parallel branches of the captured graph, up to
+  // kParallelBranchesMaxBatch rows. Larger batches fill the GPU from one
+  // stream, and each side stream's blocks would stay cached apart from the
+  // others' (an eager dense update at batch 1024 ran out of 80 GB).
+  ParallelBranches branches(m_device, N <= kParallelBranchesMaxBatch);
+  const std::vector<torch::Tensor> next = branches.run([&] {
+    const Bf16Autocast autocast(m_sac.bf16);
+    PolicySample sample = m_actor->sample(b.next_obs, noise.next);
+    return std::vector<torch::Tensor>{sample.action, sample.log_prob};
+  });
+  const std::vector<torch::Tensor> next_h = branches.run([&] {
+    const Bf16Autocast autocast(m_sac.bf16);
+    return std::vector<torch::Tensor>{m_target_critic->encoder->forward(b.next_obs)};
+  });
+  // every backward pass runs outside autocast (the fused ops' backward
+  // passes take their forward's types)
+  auto [qf1_a_values, qf2_a_values] = [&] {
+    const Bf16Autocast autocast(m_sac.bf16);
+    return m_critic->forward(b.obs, b.action);
+  }();
+  branches.join();
   torch::Tensor next_q_value;  // [N]
   {
     torch::NoGradGuard no_grad;
-    PolicySample next = m_actor->sample(b.next_obs, noise.next);
-    auto [qf1_next_target, qf2_next_target] = m_target_critic->forward(b.next_obs, next.action);
-    next_q_value = soft_q_target(b.reward, b.terminated, b.discount, qf1_next_target, qf2_next_target,
-                                 alpha, next.log_prob);
+    const Bf16Autocast autocast(m_sac.bf16);
+    auto [qf1_next_target, qf2_next_target] = m_target_critic->heads(next_h[0], next[0]);
+    next_q_value = soft_q_target(b.reward, b.terminated, b.discount, qf1_next_target, qf2_next_target, alpha, next[1]);
   }
   mark("target");
-  auto [qf1_a_values, qf2_a_values] = m_critic->forward(b.obs, b.action);
   torch::Tensor qf_loss = critic_loss(qf1_a_values, qf2_a_values, next_q_value);
   mark("critic_forward");
   m_critic_optimizer->zero_grad();
@@ -271,16 +307,19 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   stats.q1 = qf1_a_values.detach().mean();
   stats.q2 = qf2_a_values.detach().mean();
 
-  // Actor step. The critic's encoding needs no gradient: only the action
-  // path carries the actor's gradient (the critic's own gradients from this
-  // backward are cleared by the next critic step's zero_grad).
+  // Actor step. The critic's encoding needs no gradient (only the action
+  // path carries the actor's gradient; the critic's own gradients from this
+  // backward are cleared by the next critic step's zero_grad): a branch
+  // beside the actor's forward pass.
+  const std::vector<torch::Tensor> critic_h = branches.run([&] {
+    const Bf16Autocast autocast(m_sac.bf16);
+    return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
+  });
+  std::optional<Bf16Autocast> autocast(std::in_place, m_sac.bf16);
   PolicySample pi = m_actor->sample(b.obs, noise.actor);
-  torch::Tensor critic_h;
-  {
-    torch::NoGradGuard no_grad;
-    critic_h = m_critic->encoder->forward(b.obs);
-  }
-  auto [qf1_pi, qf2_pi] = m_critic->heads(critic_h, pi.action);
+  branches.join();
+  auto [qf1_pi, qf2_pi] = m_critic->heads(critic_h[0], pi.action);
+  autocast.reset();
   torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
   mark("actor_forward");
   m_actor_optimizer->zero_grad();
@@ -297,6 +336,7 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor log_pi;
   {
     torch::NoGradGuard no_grad;
+    const Bf16Autocast autocast(m_sac.bf16);
     log_pi = m_actor->sample(b.obs, noise.temperature).log_prob;
   }
   torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
@@ -316,6 +356,7 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
 torch::Tensor SacAgent::act(const ObsBatch& obs, bool deterministic) {
   check_obs_batch(obs, m_kind, m_model);
   torch::NoGradGuard no_grad;
+  const Bf16Autocast autocast(m_sac.bf16);
   auto [mean, log_std] = m_actor->forward(obs);
   if (deterministic) return torch::tanh(mean);
   return squashed_gaussian_sample(mean, log_std, standard_normal(mean.size(0))).action;

@@ -130,6 +130,10 @@ Activation critic_activation(EncoderKind kind);
 // ---------------------------------------------------------------- agent
 
 // SAC settings; defaults are Table 4.
+// The largest batch whose update runs its no-grad pieces on CUDA side
+// streams (learn/branches.h).
+constexpr int64_t kParallelBranchesMaxBatch = 256;
+
 struct SacConfig {
   double actor_lr = 2e-4;        // Adam learning rate of the actor (encoder and head)
   double critic_lr = 2e-4;       // Adam learning rate of the twin critics (shared encoder and heads)
@@ -139,6 +143,8 @@ struct SacConfig {
   double tau = 0.005;            // Polyak factor of the target critics
   uint64_t seed = 0;             // seed of the policy's sampling generator (CPU: a private generator;
                                  // CUDA: the device's default generator, which a CUDA graph registers)
+  bool bf16 = false;             // the networks' forward passes under CUDA bfloat16 autocast (learn/autocast.h);
+                                 // losses, gradients' bookkeeping, Adam and the weights stay float32
 };
 
 // One sampled batch of transitions.

@@ -176,8 +176,14 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
 
 torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                 const torch::Tensor& offsets, double scale) {
-  // the fused kernels are float32; other precisions (the saliency maps'
-  // float64 gradients) take the twin's maths
+  // the fused kernels are float32: bfloat16 projections (bf16 autocast) are
+  // widened for them; other precisions (the saliency maps' float64
+  // gradients) take the twin's maths
+  const bool bf16 = q.scalar_type() == torch::kBFloat16 || k.scalar_type() == torch::kBFloat16 ||
+                    v.scalar_type() == torch::kBFloat16;
+  if (bf16 && q.is_cuda())
+    return SegmentAttentionFunction::apply(q.to(torch::kFloat32), k.to(torch::kFloat32), v.to(torch::kFloat32), offsets,
+                                           scale);
   if (q.scalar_type() != torch::kFloat32 && q.scalar_type() == k.scalar_type() && k.scalar_type() == v.scalar_type())
     return segment_attention_reference(q, k, v, offsets, scale);
   return SegmentAttentionFunction::apply(q, k, v, offsets, scale);

@@ -29,6 +29,7 @@
 #include "core/rng.h"
 #include "env/batch_env.h"
 #include "env/memory_budget.h"
+#include "learn/autocast.h"
 #include "learn/checkpoint_files.h"
 #include "learn/cpu_threads.h"
 #include "learn/distributed.h"
@@ -298,6 +299,7 @@ SacConfig sac_config_of(const TrainConfig& config) {
   sac.target_entropy = config.target_entropy;
   sac.tau = config.tau;
   sac.seed = config.seed;
+  sac.bf16 = config.precision == "bf16";
   return sac;
 }
 
@@ -1039,7 +1041,11 @@ void validate(const TrainConfig& c) {
   if (c.log_every < 1 || c.checkpoint_every < 1) reject("log_every and checkpoint_every must be >= 1");
   if (c.keep_checkpoints < 1) reject("keep_checkpoints must be >= 1");
   if (c.out.empty()) reject("out (the run folder) is empty");
-  if (c.precision != "fp32" && c.precision != "tf32") reject("precision = \"" + c.precision + "\": fp32 or tf32");
+  if (c.precision != "fp32" && c.precision != "tf32" && c.precision != "bf16")
+    reject("precision = \"" + c.precision + "\": fp32, tf32 or bf16");
+  if (c.precision == "bf16" && (c.device != "cuda" || !bf16_autocast_available()))
+    reject("precision = \"bf16\" needs device = cuda and LibTorch 2.x (this run: device = " + c.device +
+           (bf16_autocast_available() ? ")" : ", LibTorch 1.x)"));
   {
     const ModelConfig m = model_config(c.size);
     if (c.token_capacity < 1 || c.token_capacity > m.M * m.K_cell)

@@ -65,8 +65,10 @@ struct TrainConfig {
                                   // (ModelConfig::update_token_capacity); a batch with more drops its lowest
                                   // ranks, counted in metrics.csv's dropped_triangles. Forest+ruins hold
                                   // about 136 (perf/RESULTS.md lists every family's)
-  std::string precision = "fp32"; // CUDA networks' matrix maths: "fp32", or "tf32" (TensorFloat-32 GEMMs and
-                                  // convolutions); the simulator and observations are float32 either way
+  std::string precision = "fp32"; // CUDA networks' matrix maths: "fp32", "tf32" (TensorFloat-32 GEMMs and
+                                  // convolutions) or "bf16" (the networks' forward passes under bfloat16
+                                  // autocast; float32 weights, optimiser and losses; LibTorch 2.x); the
+                                  // simulator and observations are float32 either way
 };
 
 // The `small` size's budgets (DESIGN section 5): batch 32, replay 20k,

@@ -251,8 +251,9 @@ void add_train_command(CLI::App& app, Action* action) {
                   "its lowest-ranked triangles (metrics.csv: dropped_triangles)")
       ->check(whole_number_validator(1, 1536))
       ->capture_default_str();
-  cmd->add_option("--precision", c.precision, "CUDA networks' matrix maths: fp32 or tf32 (TensorFloat-32)")
-      ->check(CLI::IsMember({"fp32", "tf32"}))
+  cmd->add_option("--precision", c.precision,
+                  "CUDA networks' maths: fp32, tf32 (TensorFloat-32) or bf16 (bfloat16 autocast, LibTorch 2.x)")
+      ->check(CLI::IsMember({"fp32", "tf32", "bf16"}))
       ->capture_default_str();
   cmd->add_option("--discount-steps", c.discount_steps, "Environment steps of the discount schedule 0.975 -> 0.99")
       ->check(whole_number_validator(1, kMaxCount))->capture_default_str();

@@ -6,6 +6,7 @@
 
 #include <unistd.h>
 
+#include "learn/autocast.h"
 #include "learn/checkpoint_files.h"
 #include "learn/graphed_update.h"
 #include "learn/trainer.h"
@@ -303,4 +304,88 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
     }
   }
 }
+
+namespace {
+
+Batch random_batch(EncoderKind kind, const ModelConfig& c, int64_t N) {
+  Batch b;
+  b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+  b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+  b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
+  b.reward = (torch::rand({N}) < 0.3).to(torch::kFloat32).to(torch::kCUDA);
+  b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
+  b.discount = torch::tensor(0.98).to(torch::kCUDA);
+  return b;
+}
+
+double cosine(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a * b).sum().item<double>() / (a.norm().item<double>() * b.norm().item<double>() + 1e-30);
+}
+
+}  // namespace
+
+TEST_CASE("a bf16 update follows the fp32 update's gradients, repeats bit for bit and is captured in a graph",
+          "[gpu]") {
+  if (!cuda_or_skip()) return;
+  if (!bf16_autocast_available()) {
+    WARN("LibTorch 1.x: no bf16 autocast, skipped");
+    return;
+  }
+  ModelConfig pooled = model_config(ModelSize::small);
+  pooled.update_token_capacity = 64;
+  ModelConfig dense = model_config(ModelSize::small);
+  dense.pack_slots = false;  // what a graph captures of the other encoders
+  const std::vector<std::pair<EncoderKind, ModelConfig>> cases = {{EncoderKind::hex_pma, pooled},
+                                                                  {EncoderKind::impoola, dense}};
+  SacConfig bf16;
+  bf16.bf16 = true;
+  const int64_t N = 32;
+  for (const auto& [kind, c] : cases) {
+    INFO(encoder_kind_name(kind));
+    test::deterministic_setup(35);
+    SacAgent fp32_agent(kind, c, SacConfig{}, torch::kCUDA);
+    test::deterministic_setup(35);
+    SacAgent bf16_agent(kind, c, bf16, torch::kCUDA);
+    test::deterministic_setup(35);
+    SacAgent bf16_again(kind, c, bf16, torch::kCUDA);
+    test::deterministic_setup(35);
+    SacAgent bf16_replayed(kind, c, bf16, torch::kCUDA);
+    GraphedUpdate graphed(bf16_replayed, 2);
+    for (int k = 0; k < 4; ++k) {
+      torch::manual_seed(uint64_t(2000 + k));
+      const Batch b = random_batch(kind, c, N);
+      const UpdateNoise noise = fp32_agent.draw_noise(N);
+      const UpdateStats f = fp32_agent.update(b, noise);
+      const UpdateStats h = bf16_agent.update(b, noise);
+      const UpdateStats again = bf16_again.update(b, noise);
+      const UpdateStats g = graphed.update(b, noise);
+      CHECK(torch::equal(h.critic_loss, again.critic_loss));  // deterministic kernels in bf16 too
+      CHECK(torch::equal(bf16_agent.critic_optimizer().flat_parameters(),
+                         bf16_again.critic_optimizer().flat_parameters()));
+      if (k == 0) {  // from the same parameters: the losses and gradients of a lower precision
+        const double loss = std::abs((h.critic_loss - f.critic_loss).item<double>()) /
+                            std::abs(f.critic_loss.item<double>());
+        const double critic = cosine(bf16_agent.critic_optimizer().flat_gradients(),
+                                     fp32_agent.critic_optimizer().flat_gradients());
+        const double actor = cosine(bf16_agent.actor_optimizer().flat_gradients(),
+                                    fp32_agent.actor_optimizer().flat_gradients());
+        std::cout << encoder_kind_name(kind) << " bf16 against fp32, first update: critic loss " << loss
+                  << " (relative), gradient cosines critic " << critic << ", actor " << actor << "\n";
+        CHECK(loss < 2e-2);
+        CHECK(critic > 0.99);
+        CHECK(actor > 0.95);
+      }
+      if (k == 2) {  // the first replay, from the eager agent's state
+        REQUIRE(graphed.captured());
+        const torch::Tensor replayed = bf16_replayed.critic_optimizer().flat_parameters();
+        const torch::Tensor eager = bf16_agent.critic_optimizer().flat_parameters();
+        const double diff = ((replayed - eager).abs().max() / eager.abs().max()).item<double>();
+        std::cout << encoder_kind_name(kind) << " bf16 graph against eager, first replay: " << diff << "\n";
+        CHECK(diff <= (kind == EncoderKind::impoola ? 1e-4 : 1e-6));
+        CHECK(std::isfinite(g.actor_loss.item<double>()));
+      }
+    }
+  }
+}
+
 #endif

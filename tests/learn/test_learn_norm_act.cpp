@@ -5,6 +5,7 @@
 // refusals of bad shapes.
 #include "learn_test_util.h"
 
+#include "learn/autocast.h"
 #include "learn/mlp.h"
 #include "learn/norm_act.h"
 
@@ -138,4 +139,51 @@ TEST_CASE("an MLP on CUDA (the fused layers) computes the CPU's MLP", "[gpu]") {
   const torch::Tensor on_cpu = mlp(x);
   mlp->to(torch::kCUDA);
   CHECK(relative_diff(mlp(x.to(torch::kCUDA)).cpu(), on_cpu) < 1e-5);
+}
+
+TEST_CASE("under bf16 autocast the fused ops write bfloat16 and follow LibTorch's autocast maths", "[gpu]") {
+  if (!torch::cuda::is_available() || !bf16_autocast_available()) {
+    WARN("no CUDA device or LibTorch 1.x: skipped");
+    return;
+  }
+  test::deterministic_setup(44);
+  auto relative = [](const torch::Tensor& a, const torch::Tensor& b) {
+    return relative_diff(a.to(torch::kFloat32).cpu(), b.to(torch::kFloat32).cpu());
+  };
+  // a float32 residual stream and a bfloat16 one (a bfloat16 product's output)
+  for (torch::ScalarType x_type : {torch::kFloat32, torch::kBFloat16}) {
+    for (AfterNorm act : {AfterNorm::silu, AfterNorm::identity}) {
+      INFO("x " << x_type << ", activation " << int(act));
+      Params p = random_params({3000, 64}, torch::kCUDA);
+      p.x = p.x.to(x_type);
+      const Bf16Autocast autocast(true);
+      REQUIRE(bf16_autocast_active());
+      auto fused_norm = [&](const std::vector<torch::Tensor>& t) { return norm_act(t[0], t[1], t[2], 1e-5, act); };
+      auto reference_norm = [&](const std::vector<torch::Tensor>& t) {
+        return norm_act_reference(t[0].to(torch::kFloat32), t[1], t[2], 1e-5, act);
+      };
+      const auto a = value_and_gradients(p, fused_norm, 10), r = value_and_gradients(p, reference_norm, 10);
+      CHECK(a[0].scalar_type() == torch::kBFloat16);
+      CHECK(a[1].scalar_type() == x_type);
+      for (size_t i = 0; i < 4; ++i) {
+        INFO(kNames[i]);
+        CHECK(relative(a[i], r[i]) < 2e-2);  // bfloat16's 8 bits
+      }
+      auto fused_layer = [&](const std::vector<torch::Tensor>& t) {
+        return residual_norm_act_linear(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
+      };
+      auto reference_layer = [&](const std::vector<torch::Tensor>& t) {  // LibTorch's own autocast maths
+        return residual_norm_act_linear_reference(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
+      };
+      const auto b = value_and_gradients(p, fused_layer, 11), rb = value_and_gradients(p, reference_layer, 11);
+      CHECK(b[0].scalar_type() == rb[0].scalar_type());
+      for (size_t i = 0; i < b.size(); ++i) {
+        INFO(kNames[i]);
+        CHECK(b[i].scalar_type() == rb[i].scalar_type());
+        CHECK(relative(b[i], rb[i]) < 3e-2);
+      }
+      const auto again = value_and_gradients(p, fused_layer, 11);
+      for (size_t i = 0; i < b.size(); ++i) CHECK(torch::equal(b[i], again[i]));
+    }
+  }
 }

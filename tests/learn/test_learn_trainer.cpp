@@ -159,6 +159,17 @@ TEST_CASE("settings that would train nothing, never end or mean nothing are refu
     c.target_entropy = bad;
     CHECK_THROWS_WITH(validate(c), Catch::Contains("target_entropy") && Catch::Contains("must be finite"));
   }
+  c = tiny("unused");  // on the CPU
+  c.precision = "bf16";
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("precision = \"bf16\" needs device = cuda"));
+  c.precision = "fp16";
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("precision = \"fp16\": fp32, tf32 or bf16"));
+  {
+    SacConfig sac;
+    sac.bf16 = true;
+    CHECK_THROWS_WITH(SacAgent(EncoderKind::hex_pma, model_config(ModelSize::small), sac, torch::kCPU),
+                      Catch::Contains("needs a CUDA device"));
+  }
   c = tiny("unused");
   c.target_entropy = -2;  // SAC's usual -|A|: a negative target is a setting, not an error
   CHECK_NOTHROW(validate(c));
