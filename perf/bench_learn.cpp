@@ -339,6 +339,7 @@ int main(int argc, char** argv) {
   std::vector<double> replay_ratios = {64, 1};
   int64_t token_capacity = 192, dense_max_batch = 1024, reference_batch = 16;
   std::string reference_path, precision = "fp32";
+  bool fewer_passes = false;
   bool triangle_curve = true, kernel_profiles = true;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));
   app.add_option("--size", size_name, "paper or small")->check(CLI::IsMember({"paper", "small"}));
@@ -354,6 +355,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(int64_t(1), int64_t(1536)));
   app.add_option("--dense-max-batch", dense_max_batch, "the dense update only up to this batch (its memory)");
   app.add_flag("!--no-triangle-curve", triangle_curve, "skip the forward time against the triangles in view");
+  app.add_flag("--fewer-passes", fewer_passes, "SacConfig::fewer_passes (hexnav train --fewer-passes true)");
   app.add_flag("!--no-kernel-profile", kernel_profiles, "skip the pooled update's profile by kernel (Kineto)");
   app.add_option("--write-reference", reference_path, "write perf/torch_twin.py --check's reference and stop");
   app.add_option("--reference-batch", reference_batch, "the reference's batch")->check(CLI::Range(int64_t(1), int64_t(4096)));
@@ -376,6 +378,7 @@ int main(int argc, char** argv) {
     }
     SacConfig sac;
     sac.bf16 = precision == "bf16";
+    sac.fewer_passes = fewer_passes;
     nlohmann::json rows = nlohmann::json::array();
     // deploy@N: one env step (which builds the next observation) plus the
     // actor's forward for N environments; fwd@B: the forward alone.
@@ -386,8 +389,13 @@ int main(int argc, char** argv) {
     for (std::string name; std::getline(names, name, ',');) {
       const EncoderKind kind = parse_encoder_kind(name);
       const ParameterReport params = parameter_report(kind, model_config(size));
-      nlohmann::json row = {{"encoder", name}, {"device", device}, {"size", size_name}, {"precision", precision},
-                            {"actor_parameters", params.actor_total}, {"critic_parameters", params.critic_total}};
+      nlohmann::json row = {{"encoder", name},
+                            {"device", device},
+                            {"size", size_name},
+                            {"precision", precision},
+                            {"fewer_passes", fewer_passes},
+                            {"actor_parameters", params.actor_total},
+                            {"critic_parameters", params.critic_total}};
       SacAgent agent(kind, model_config(size), sac, d);
       // A captured graph cannot hold the packed encoders' host-read counts.
       ModelConfig dense = model_config(size);

@@ -118,7 +118,9 @@ torch::Tensor AttentionBlockImpl::forward_segments(const torch::Tensor& x, const
 }
 
 torch::Tensor AttentionBlockImpl::finish(const torch::Tensor& x, const torch::Tensor& attended) {
-  torch::Tensor h = apply_layer_norm(m_norm_attention, x + attended);               // [B, L, D]
+  // in attended's type: under bf16 autocast float32 seeds would widen the
+  // whole [cells, seeds, D] sum to float32
+  torch::Tensor h = apply_layer_norm(m_norm_attention, x.to(attended.scalar_type()) + attended);  // [B, L, D]
   return apply_layer_norm(m_norm_output, h + activate(m_feed_forward(h), m_act));  // [B, L, D]
 }
 

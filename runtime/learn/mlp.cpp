@@ -15,16 +15,15 @@ ResidualLayerImpl::ResidualLayerImpl(int64_t width, Activation act) : m_act(act)
   m_linear = register_module("linear", torch::nn::Linear(width, width));
 }
 
+// norm_act and residual_norm_act_linear take the fused kernels where they
+// can, else the modules' own LibTorch ops (the same numbers on the CPU).
 torch::Tensor apply_layer_norm(torch::nn::LayerNorm& norm, const torch::Tensor& x) {
-  if (!norm_act_fused(x)) return norm(x);
   return norm_act(x, norm->weight, norm->bias, norm->options.eps(), AfterNorm::identity);
 }
 
 torch::Tensor ResidualLayerImpl::forward(const torch::Tensor& x) {
-  if (norm_act_fused(x))
-    return residual_norm_act_linear(x, m_norm->weight, m_norm->bias, m_norm->options.eps(), after_norm(m_act),
-                                    m_linear->weight, m_linear->bias);
-  return x + m_linear(activate(m_norm(x), m_act));
+  return residual_norm_act_linear(x, m_norm->weight, m_norm->bias, m_norm->options.eps(), after_norm(m_act),
+                                  m_linear->weight, m_linear->bias);
 }
 
 MlpImpl::MlpImpl(int64_t in, int64_t width, int64_t layers, Activation act) : m_width(width) {

@@ -3,6 +3,7 @@
 #include <array>
 
 #include "learn/autocast.h"
+#include "learn/mlp.h"
 
 #include <torch/autograd.h>
 #include <torch/torch.h>
@@ -22,12 +23,8 @@ using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
 torch::Tensor after(const torch::Tensor& a, AfterNorm act) {
-  switch (act) {
-    case AfterNorm::silu: return torch::silu(a);
-    case AfterNorm::relu: return torch::relu(a);
-    case AfterNorm::identity: break;
-  }
-  return a;
+  if (act == AfterNorm::identity) return a;
+  return activate(a, act == AfterNorm::silu ? Activation::silu : Activation::relu);
 }
 
 void check_norm(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias, const char* op) {

@@ -281,9 +281,11 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   });
   // every backward pass runs outside autocast (the fused ops' backward
   // passes take their forward's types)
+  torch::Tensor critic_h_before_step;  // [N, h_width]: the actor loss's under fewer_passes
   auto [qf1_a_values, qf2_a_values] = [&] {
     const Bf16Autocast autocast(m_sac.bf16);
-    return m_critic->forward(b.obs, b.action);
+    critic_h_before_step = m_critic->encoder->forward(b.obs);
+    return m_critic->heads(critic_h_before_step, b.action);
   }();
   branches.join();
   torch::Tensor next_q_value;  // [N]
@@ -311,10 +313,11 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   // path carries the actor's gradient; the critic's own gradients from this
   // backward are cleared by the next critic step's zero_grad): a branch
   // beside the actor's forward pass.
-  const std::vector<torch::Tensor> critic_h = branches.run([&] {
-    const Bf16Autocast autocast(m_sac.bf16);
-    return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
-  });
+  const std::vector<torch::Tensor> critic_h =
+      m_sac.fewer_passes ? std::vector<torch::Tensor>{critic_h_before_step.detach()} : branches.run([&] {
+        const Bf16Autocast autocast(m_sac.bf16);
+        return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
+      });
   std::optional<Bf16Autocast> autocast(std::in_place, m_sac.bf16);
   PolicySample pi = m_actor->sample(b.obs, noise.actor);
   branches.join();
@@ -332,9 +335,12 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   stats.actor_loss = policy_loss.detach();
   stats.entropy = -pi.log_prob.detach().mean();
 
-  // Temperature step, on a fresh sample of the updated actor (as CleanRL).
+  // Temperature step, on a fresh sample of the updated actor (as CleanRL),
+  // or under fewer_passes on the actor loss's sample.
   torch::Tensor log_pi;
-  {
+  if (m_sac.fewer_passes) {
+    log_pi = pi.log_prob.detach();
+  } else {
     torch::NoGradGuard no_grad;
     const Bf16Autocast autocast(m_sac.bf16);
     log_pi = m_actor->sample(b.obs, noise.temperature).log_prob;

@@ -145,6 +145,10 @@ struct SacConfig {
                                  // CUDA: the device's default generator, which a CUDA graph registers)
   bool bf16 = false;             // the networks' forward passes under CUDA bfloat16 autocast (learn/autocast.h);
                                  // losses, gradients' bookkeeping, Adam and the weights stay float32
+  bool fewer_passes = false;     // two encoder passes fewer an update: the actor loss reads the critics'
+                                 // encoding of x from the critic loss's pass (before the critic step), and
+                                 // the temperature loss the actor loss's log pi (before the actor step);
+                                 // off: CleanRL's order, each on the updated network (runtime/learn/README.md)
 };
 
 // One sampled batch of transitions.

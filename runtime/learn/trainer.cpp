@@ -236,6 +236,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("cuda_graph", c.cuda_graph);
   f("token_capacity", c.token_capacity);
   f("precision", c.precision);
+  f("fewer_passes", c.fewer_passes);
 }
 
 // A field as JSON (enums by their names) and back.
@@ -300,6 +301,7 @@ SacConfig sac_config_of(const TrainConfig& config) {
   sac.tau = config.tau;
   sac.seed = config.seed;
   sac.bf16 = config.precision == "bf16";
+  sac.fewer_passes = config.fewer_passes;
   return sac;
 }
 

@@ -177,6 +177,7 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--cuda-graph", cuda_graph)
   HEXNAV_TAKE("--precision", precision)
   HEXNAV_TAKE("--token-capacity", token_capacity)
+  HEXNAV_TAKE("--fewer-passes", fewer_passes)
 #undef HEXNAV_TAKE
   if (o.no_progress) c.progress = false;
   if (o.dry_run) {
@@ -245,6 +246,10 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--discount-end", c.discount_end, "Discount from --discount-steps on")->capture_default_str();
   cmd->add_option("--cuda-graph", c.cuda_graph,
                   "CUDA, one process: replay each update as a captured CUDA graph (false: eager, packed slots)")
+      ->capture_default_str();
+  cmd->add_option("--fewer-passes", c.fewer_passes,
+                  "The actor and temperature losses reuse the critic loss's encoding of x and the actor loss's "
+                  "log pi (two encoder passes fewer an update; false: CleanRL's order)")
       ->capture_default_str();
   cmd->add_option("--token-capacity", c.token_capacity,
                   "HEX-PMA, graphed update: triangle tokens per observation its batch pools; a fuller batch drops "

@@ -192,6 +192,43 @@ TEST_CASE("one update changes the parameters and moves the target critic by tau"
   CHECK(changed(target0, target1) > 0);
 }
 
+TEST_CASE("fewer_passes: the actor loss reads the encoding from before the critic step, the temperature loss the "
+          "actor loss's log pi; the critic step is unchanged") {
+  const ModelConfig c = model_config(ModelSize::small);
+  const int64_t N = 8;
+  for (EncoderKind kind : {EncoderKind::hex_pma, EncoderKind::impoola}) {
+    INFO(encoder_kind_name(kind));
+    SacConfig fewer;
+    fewer.fewer_passes = true;
+    test::deterministic_setup(23);
+    SacAgent reused(kind, c, fewer, torch::kCPU);
+    test::deterministic_setup(23);
+    SacAgent cleanrl(kind, c, SacConfig{}, torch::kCPU);
+    test::deterministic_setup(23);
+    SacAgent before(kind, c, SacConfig{}, torch::kCPU);  // never updated: the state the losses start from
+    torch::manual_seed(5);
+    const Batch b = random_batch(kind, c, N);
+    const UpdateNoise noise = before.draw_noise(N);
+    const UpdateStats r = reused.update(b, noise), d = cleanrl.update(b, noise);
+    CHECK(torch::equal(r.critic_loss, d.critic_loss));
+    CHECK(torch::equal(reused.critic_optimizer().flat_parameters(), cleanrl.critic_optimizer().flat_parameters()));
+    // by hand: the actor before its step, the critics' heads after theirs on
+    // the encoding from before it
+    torch::NoGradGuard no_grad;
+    const PolicySample pi = before.actor()->sample(b.obs, noise.actor);
+    const torch::Tensor h_before = before.critic()->encoder->forward(b.obs);
+    const torch::Tensor alpha = before.log_alpha().exp();
+    auto [q1, q2] = reused.critic()->heads(h_before, pi.action);
+    const double expected = actor_loss(pi.log_prob, q1, q2, alpha).item<double>();
+    CHECK(r.actor_loss.item<double>() == Approx(expected).epsilon(1e-6));
+    CHECK(d.actor_loss.item<double>() != Approx(expected).epsilon(1e-6));  // CleanRL's: the updated encoder's
+    const double temperature =
+        temperature_loss(before.log_alpha(), pi.log_prob, SacConfig{}.target_entropy).item<double>();
+    CHECK(r.temperature_loss.item<double>() == Approx(temperature).epsilon(1e-6));
+    CHECK(d.temperature_loss.item<double>() != Approx(temperature).epsilon(1e-6));  // a fresh sample's
+  }
+}
+
 TEST_CASE("save, load and update give bit-identical parameters to an uninterrupted update") {
   for (EncoderKind kind : {EncoderKind::hex_attn, EncoderKind::impoola}) {
     test::deterministic_setup(22);
