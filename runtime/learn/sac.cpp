@@ -1,7 +1,7 @@
 #include "learn/sac.h"
 
 #include <cmath>
-#include <optional>
+#include <tuple>
 
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
@@ -318,11 +318,14 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
         const Bf16Autocast autocast(m_sac.bf16);
         return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
       });
-  std::optional<Bf16Autocast> autocast(std::in_place, m_sac.bf16);
-  PolicySample pi = m_actor->sample(b.obs, noise.actor);
-  branches.join();
-  auto [qf1_pi, qf2_pi] = m_critic->heads(critic_h[0], pi.action);
-  autocast.reset();
+  PolicySample pi;
+  torch::Tensor qf1_pi, qf2_pi;  // [N]
+  {
+    const Bf16Autocast autocast(m_sac.bf16);
+    pi = m_actor->sample(b.obs, noise.actor);
+    branches.join();
+    std::tie(qf1_pi, qf2_pi) = m_critic->heads(critic_h[0], pi.action);
+  }
   torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
   mark("actor_forward");
   m_actor_optimizer->zero_grad();

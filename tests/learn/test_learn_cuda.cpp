@@ -128,6 +128,22 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
 namespace {
 
+// A random batch of N transitions on CUDA (the caller seeds the draws).
+Batch random_batch(EncoderKind kind, const ModelConfig& c, int64_t N) {
+  Batch b;
+  b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+  b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
+  b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
+  b.reward = (torch::rand({N}) < 0.3).to(torch::kFloat32).to(torch::kCUDA);
+  b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
+  b.discount = torch::tensor(0.98).to(torch::kCUDA);
+  return b;
+}
+
+double cosine(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a * b).sum().item<double>() / (a.norm().item<double>() * b.norm().item<double>() + 1e-30);
+}
+
 // Every defined field of `to` overwritten in place by `from`'s values.
 void copy_obs(ObsBatch& to, const ObsBatch& from) {
   for (auto [dst, src] : {std::pair{&to.E, &from.E}, {&to.tri_mask, &from.tri_mask}, {&to.centers, &from.centers},
@@ -266,13 +282,7 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
     INFO(label);
     for (int k = 0; k < 100; ++k) {
       torch::manual_seed(uint64_t(1000 + k));
-      Batch b;
-      b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-      b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-      b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
-      b.reward = (torch::rand({N}) < 0.3).to(torch::kFloat32).to(torch::kCUDA);
-      b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
-      b.discount = torch::tensor(0.98).to(torch::kCUDA);
+      const Batch b = random_batch(kind, c, N);
       const UpdateNoise noise = eager.draw_noise(N);  // the same draws for both
       const UpdateStats e = eager.update(b, noise);
       const UpdateStats g = graphed.update(b, noise);
@@ -304,25 +314,6 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
     }
   }
 }
-
-namespace {
-
-Batch random_batch(EncoderKind kind, const ModelConfig& c, int64_t N) {
-  Batch b;
-  b.obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-  b.next_obs = test::random_obs(kind, c, N).to(torch::kCUDA);
-  b.action = (torch::rand({N, 2}) * 2.0 - 1.0).to(torch::kCUDA);
-  b.reward = (torch::rand({N}) < 0.3).to(torch::kFloat32).to(torch::kCUDA);
-  b.terminated = (torch::rand({N}) < 0.2).to(torch::kFloat32).to(torch::kCUDA);
-  b.discount = torch::tensor(0.98).to(torch::kCUDA);
-  return b;
-}
-
-double cosine(const torch::Tensor& a, const torch::Tensor& b) {
-  return (a * b).sum().item<double>() / (a.norm().item<double>() * b.norm().item<double>() + 1e-30);
-}
-
-}  // namespace
 
 TEST_CASE("a bf16 update follows the fp32 update's gradients, repeats bit for bit and is captured in a graph",
           "[gpu]") {
