@@ -79,7 +79,7 @@ __device__ inline void load_row(const NormActArgs& a, int64_t row, int lane, flo
 
 template <int kPerLane, NormActivation Act, class X, class Y>
 __global__ void __launch_bounds__(kNormActThreads)
-    norm_act_forward_kernel(NormActArgs a, Y* y, float* mean_out, float* rstd_out) {
+    norm_act_forward_kernel(NormActArgs a, Y* y, float* mean_out, float* rstd_out, const Y* shift, X* shifted) {
   const int64_t row = int64_t(blockIdx.x) * kWarpsPerBlock + threadIdx.x / 32;
   const int lane = int(threadIdx.x % 32);
   if (row >= a.rows) return;
@@ -90,6 +90,14 @@ __global__ void __launch_bounds__(kNormActThreads)
   for (int i = 0; i < kPerLane; ++i) {
     const int c = lane + 32 * i;
     if (c < a.width) out[c] = from_float<Y>(activate<Act>((v[i] - mean) * rstd * a.gamma[c] + a.beta[c]));
+  }
+  if (shifted != nullptr) {
+    X* s = shifted + row * a.width;
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) {
+      const int c = lane + 32 * i;
+      if (c < a.width) s[c] = from_float<X>(v[i] + to_float(shift[c]));
+    }
   }
   if (lane == 0) {
     mean_out[row] = mean;
@@ -109,11 +117,12 @@ template <int kPerLane, NormActivation Act, class X, class Y>
 __global__ void __launch_bounds__(kNormActThreads)
     norm_act_backward_kernel(NormActArgs a, const Y* dy, const float* mean_in, const float* rstd_in,
                              const X* residual, X* dx, float* dgamma_partial, float* dbeta_partial,
-                             int64_t rows_per_block) {
+                             float* residual_partial, int64_t rows_per_block) {
   __shared__ float dgamma_warp[kWarpsPerBlock][kNormActMaxWidth];
   __shared__ float dbeta_warp[kWarpsPerBlock][kNormActMaxWidth];
+  __shared__ float residual_warp[kWarpsPerBlock][kNormActMaxWidth];
   const int warp = int(threadIdx.x / 32), lane = int(threadIdx.x % 32);
-  float dgamma[kPerLane] = {}, dbeta[kPerLane] = {};
+  float dgamma[kPerLane] = {}, dbeta[kPerLane] = {}, residual_sum[kPerLane] = {};
   const int64_t first = int64_t(blockIdx.x) * rows_per_block;
   const int64_t last = first + rows_per_block < a.rows ? first + rows_per_block : a.rows;
   const float inv_width = 1.0f / float(a.width);
@@ -141,9 +150,10 @@ __global__ void __launch_bounds__(kNormActThreads)
 #pragma unroll
     for (int i = 0; i < kPerLane; ++i) {
       const int c = lane + 32 * i;
-      if (c < a.width)
-        out[c] = from_float<X>(rstd * (g[i] - sum_g - u[i] * sum_gu) +
-                               (residual != nullptr ? to_float(residual[row * a.width + c]) : 0.0f));
+      if (c >= a.width) continue;
+      const float r = residual != nullptr ? to_float(residual[row * a.width + c]) : 0.0f;
+      residual_sum[i] += r;
+      out[c] = from_float<X>(rstd * (g[i] - sum_g - u[i] * sum_gu) + r);
     }
   }
 #pragma unroll
@@ -152,17 +162,20 @@ __global__ void __launch_bounds__(kNormActThreads)
     if (c < a.width) {
       dgamma_warp[warp][c] = dgamma[i];
       dbeta_warp[warp][c] = dbeta[i];
+      residual_warp[warp][c] = residual_sum[i];
     }
   }
   __syncthreads();
   for (int c = int(threadIdx.x); c < a.width; c += kNormActThreads) {
-    float sg = 0.0f, sb = 0.0f;
+    float sg = 0.0f, sb = 0.0f, sr = 0.0f;
     for (int w = 0; w < kWarpsPerBlock; ++w) {  // in warp order: the same sum every run
       sg += dgamma_warp[w][c];
       sb += dbeta_warp[w][c];
+      sr += residual_warp[w][c];
     }
     dgamma_partial[int64_t(blockIdx.x) * a.width + c] = sg;
     dbeta_partial[int64_t(blockIdx.x) * a.width + c] = sb;
+    if (residual_partial != nullptr) residual_partial[int64_t(blockIdx.x) * a.width + c] = sr;
   }
 }
 
@@ -205,14 +218,18 @@ void with_norm_act(const NormActArgs& a, F&& f) {
 
 }  // namespace
 
-void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, cudaStream_t stream) {
+void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, const void* shift,
+                             void* shifted, cudaStream_t stream) {
+  if (shifted != nullptr && a.x_storage != a.y_storage)
+    throw Error("norm_act: a shifted copy of x needs x and y stored alike (x " + std::to_string(int(a.x_storage)) +
+                ", y " + std::to_string(int(a.y_storage)) + ")");
   with_norm_act(a, [&](auto per_lane, auto act, auto x_storage, auto y_storage) {
     using X = typename decltype(x_storage)::type;
     using Y = typename decltype(y_storage)::type;
     launch_kernel("norm_act_forward_kernel",
                   norm_act_forward_kernel<decltype(per_lane)::value, decltype(act)::value, X, Y>,
                   dim3(unsigned((a.rows + kWarpsPerBlock - 1) / kWarpsPerBlock)), dim3(kNormActThreads), 0, stream, a,
-                  static_cast<Y*>(y), mean, rstd);
+                  static_cast<Y*>(y), mean, rstd, static_cast<const Y*>(shift), static_cast<X*>(shifted));
   });
 }
 
@@ -223,7 +240,7 @@ int32_t norm_act_backward_blocks(int64_t rows) {
 
 void launch_norm_act_backward(const NormActArgs& a, const void* dy, const float* mean, const float* rstd,
                               const void* residual, void* dx, float* dgamma_partial, float* dbeta_partial,
-                              cudaStream_t stream) {
+                              float* residual_partial, cudaStream_t stream) {
   with_norm_act(a, [&](auto per_lane, auto act, auto x_storage, auto y_storage) {
     using X = typename decltype(x_storage)::type;
     using Y = typename decltype(y_storage)::type;
@@ -231,7 +248,7 @@ void launch_norm_act_backward(const NormActArgs& a, const void* dy, const float*
                   norm_act_backward_kernel<decltype(per_lane)::value, decltype(act)::value, X, Y>,
                   dim3(unsigned(norm_act_backward_blocks(a.rows))), dim3(kNormActThreads), 0, stream, a,
                   static_cast<const Y*>(dy), mean, rstd, static_cast<const X*>(residual), static_cast<X*>(dx),
-                  dgamma_partial, dbeta_partial, rows_per_backward_block(a.rows));
+                  dgamma_partial, dbeta_partial, residual_partial, rows_per_backward_block(a.rows));
   });
 }
 

@@ -37,8 +37,12 @@ struct NormActArgs {
 
 // y = act(gamma * (x - mean) * rstd + beta) [rows, width], with each row's
 // mean and rstd = 1 / sqrt(var + eps) [rows] (the biased variance, as
-// LayerNorm's).
-void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, cudaStream_t stream);
+// LayerNorm's). Where `shifted` is not null, also shifted = x + shift
+// [rows, width] (x's storage; shift [width] in y's, which must then be x's):
+// a residual layer's stream plus its linear bias, read in one pass with x,
+// for the product to add its output to.
+void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, const void* shift,
+                             void* shifted, cudaStream_t stream);
 
 // Blocks of the backward pass for `rows` rows: the rows of
 // dgamma_partial and dbeta_partial, whose column sums (taken by the caller in
@@ -48,9 +52,11 @@ int32_t norm_act_backward_blocks(int64_t rows);
 // From dy [rows, width] (the gradient of y) and the forward's mean and rstd:
 // dx [rows, width] (plus `residual` [rows, width] where it is not null: a
 // residual branch's gradient, added in the same pass), and each block's
-// partial sums of dgamma and dbeta [norm_act_backward_blocks(rows), width].
+// partial sums of dgamma and dbeta [norm_act_backward_blocks(rows), width],
+// and of the residual's columns where residual_partial is not null (the
+// gradient of the bias of the linear layer whose output the residual is).
 void launch_norm_act_backward(const NormActArgs& a, const void* dy, const float* mean, const float* rstd,
                               const void* residual, void* dx, float* dgamma_partial, float* dbeta_partial,
-                              cudaStream_t stream);
+                              float* residual_partial, cudaStream_t stream);
 
 }  // namespace hexnav

@@ -181,7 +181,67 @@ std::vector<std::pair<std::string, double>> phase_ms(SacAgent& agent, const Batc
 // profiler, CUPTI underneath), averaged over `updates` updates after two
 // warm-ups: kernels by name, most time first, with their launches per
 // update; and the totals, whose ratio is the mean kernel's duration. The
-// graphed update runs the same kernels without the host's gaps.
+// graphed update runs the same kernels without the host's gaps. Beside
+// them the ATen ops whose inputs mix float32 and bfloat16 (each a casting
+// kernel under bf16 autocast), by name, input types and shapes, and the ops
+// that called them.
+#if defined(HEXNAV_LEARN_CUDA_GRAPHS)
+// The host ops among `events` that `chosen` picks, by name, input types and
+// shapes, each with the innermost ops around it on its thread (its
+// callers), counted per update, most first.
+template <class Chosen>
+nlohmann::json host_ops(const std::vector<torch::autograd::profiler::KinetoEvent>& events, int updates,
+                        Chosen&& chosen) {
+  std::vector<const torch::autograd::profiler::KinetoEvent*> host;
+  for (const auto& e : events)
+    if (e.deviceType() == c10::DeviceType::CPU) host.push_back(&e);
+  std::map<std::string, int64_t> counts;
+  for (const auto* e : host) {
+    if (!e->hasTypes() || !chosen(*e)) continue;
+    std::string key = e->name() + " (";
+    for (size_t i = 0; i < e->dtypes().size(); ++i) {
+      key += (i ? ", " : "") + e->dtypes()[i];
+      if (i < e->shapes().size()) {
+        key += " [";
+        for (size_t j = 0; j < e->shapes()[i].size(); ++j) key += (j ? "," : "") + std::to_string(e->shapes()[i][j]);
+        key += "]";
+      }
+    }
+    key += ")";
+    // the callers: the enclosing host ops of the same thread, innermost first
+    std::vector<const torch::autograd::profiler::KinetoEvent*> around;
+    for (const auto* o : host)
+      if (o != e && o->startThreadId() == e->startThreadId() && o->startNs() <= e->startNs() &&
+          o->endNs() >= e->endNs())
+        around.push_back(o);
+    std::sort(around.begin(), around.end(), [](const auto* a, const auto* b) { return a->durationNs() < b->durationNs(); });
+    for (size_t i = 0; i < around.size() && i < 3; ++i) key += " < " + around[i]->name();
+    counts[key] += 1;
+  }
+  std::vector<std::pair<std::string, int64_t>> sorted(counts.begin(), counts.end());
+  std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [key, n] : sorted) out.push_back({{"op", key.substr(0, 400)}, {"per_update", double(n) / updates}});
+  return out;
+}
+
+// Ops with both float32 and bfloat16 inputs (each a casting kernel).
+bool mixes_types(const torch::autograd::profiler::KinetoEvent& e) {
+  bool f32 = false, bf16 = false;
+  for (const std::string& t : e.dtypes()) {
+    f32 = f32 || t == "float";
+    bf16 = bf16 || t == "c10::BFloat16";
+  }
+  return f32 && bf16;
+}
+
+// Additions (a residual, or autograd summing a tensor's gradients).
+bool adds(const torch::autograd::profiler::KinetoEvent& e) { return e.name() == "aten::add" || e.name() == "aten::add_"; }
+
+// Zero fills (each a memset or a fill kernel).
+bool zeroes(const torch::autograd::profiler::KinetoEvent& e) { return e.name() == "aten::zero_"; }
+#endif
+
 nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device d, int updates) {
   nlohmann::json out = nlohmann::json::object();
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -192,7 +252,7 @@ nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device
   using torch::profiler::impl::ProfilerState;
   for (int i = 0; i < 2; ++i) agent.update(batch);
   torch::cuda::synchronize();
-  const ProfilerConfig config(ProfilerState::KINETO);
+  const ProfilerConfig config(ProfilerState::KINETO, /*report_input_shapes=*/true);
   const std::set<ActivityType> activities{ActivityType::CPU, ActivityType::CUDA};
   prof::prepareProfiler(config, activities);
   prof::enableProfiler(config, activities);
@@ -214,6 +274,9 @@ nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device
     total_ns += double(e.durationNs());
     launches += 1;
   }
+  out["mixed_type_ops"] = host_ops(result->events(), updates, mixes_types);
+  out["add_ops"] = host_ops(result->events(), updates, adds);
+  out["zero_ops"] = host_ops(result->events(), updates, zeroes);
   std::vector<std::pair<std::string, Sum>> sorted(by_name.begin(), by_name.end());
   std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.second.ns > b.second.ns; });
   nlohmann::json kernels = nlohmann::json::array();
@@ -241,6 +304,16 @@ void print_kernel_profile(const nlohmann::json& p, int64_t batch) {
     if (shown++ == 12) break;
     std::printf("    %8.3f ms %6.0fx  %.90s\n", k["ms_per_update"].get<double>(), k["launches_per_update"].get<double>(),
                 k["name"].get<std::string>().c_str());
+  }
+  for (const auto& [key, title] : {std::pair<const char*, const char*>{"mixed_type_ops", "ops with float32 and bfloat16 inputs"},
+                                    {"add_ops", "additions"}, {"zero_ops", "zero fills"}}) {
+    if (!p.contains(key) || p[key].empty()) continue;
+    std::printf("  %s, per update:\n", title);
+    shown = 0;
+    for (const auto& o : p[key]) {
+      if (shown++ == 12) break;
+      std::printf("    %6.0fx  %.300s\n", o["per_update"].get<double>(), o["op"].get<std::string>().c_str());
+    }
   }
 }
 
@@ -339,7 +412,7 @@ int main(int argc, char** argv) {
   std::vector<double> replay_ratios = {64, 1};
   int64_t token_capacity = 192, dense_max_batch = 1024, reference_batch = 16;
   std::string reference_path, precision = "fp32";
-  bool fewer_passes = false;
+  bool fewer_passes = false, overlap_actor = false;
   bool triangle_curve = true, kernel_profiles = true;
   app.add_option("--device", device, "cuda or cpu")->check(CLI::IsMember({"cuda", "cpu"}));
   app.add_option("--size", size_name, "paper or small")->check(CLI::IsMember({"paper", "small"}));
@@ -356,6 +429,7 @@ int main(int argc, char** argv) {
   app.add_option("--dense-max-batch", dense_max_batch, "the dense update only up to this batch (its memory)");
   app.add_flag("!--no-triangle-curve", triangle_curve, "skip the forward time against the triangles in view");
   app.add_flag("--fewer-passes", fewer_passes, "SacConfig::fewer_passes (hexnav train --fewer-passes true)");
+  app.add_flag("--overlap-actor", overlap_actor, "SacConfig::overlap_actor (with --fewer-passes)");
   app.add_flag("!--no-kernel-profile", kernel_profiles, "skip the pooled update's profile by kernel (Kineto)");
   app.add_option("--write-reference", reference_path, "write perf/torch_twin.py --check's reference and stop");
   app.add_option("--reference-batch", reference_batch, "the reference's batch")->check(CLI::Range(int64_t(1), int64_t(4096)));
@@ -379,6 +453,7 @@ int main(int argc, char** argv) {
     SacConfig sac;
     sac.bf16 = precision == "bf16";
     sac.fewer_passes = fewer_passes;
+    sac.overlap_actor = overlap_actor;
     nlohmann::json rows = nlohmann::json::array();
     // deploy@N: one env step (which builds the next observation) plus the
     // actor's forward for N environments; fwd@B: the forward alone.
@@ -394,6 +469,7 @@ int main(int argc, char** argv) {
                             {"size", size_name},
                             {"precision", precision},
                             {"fewer_passes", fewer_passes},
+                            {"overlap_actor", overlap_actor},
                             {"actor_parameters", params.actor_total},
                             {"critic_parameters", params.critic_total}};
       SacAgent agent(kind, model_config(size), sac, d);

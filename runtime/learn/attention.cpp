@@ -4,8 +4,10 @@
 #include <limits>
 #include <vector>
 
+#include <c10/core/impl/LocalDispatchKeySet.h>
 #include <torch/nn/init.h>
 
+#include "learn/autocast.h"
 #include "learn/mlp.h"
 #include "learn/segment_attention.h"
 
@@ -25,6 +27,14 @@ double lowest_finite(c10::ScalarType type) {
   }
 }
 
+// softmax(x) over `dim` in x's type: under bf16 autocast, whose softmax
+// widens its input to float32, the scores stay bfloat16 (a cast each way
+// fewer, and half the bytes; the reduction inside is float32 either way).
+torch::Tensor softmax_in_type(const torch::Tensor& x, int64_t dim) {
+  const c10::impl::ExcludeDispatchKeyGuard no_autocast(c10::DispatchKey::AutocastCUDA);
+  return torch::softmax(x, dim);
+}
+
 // softmax(q k^T * scale) v over the valid keys, for every query row at once.
 torch::Tensor attend(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                      const torch::Tensor& valid, double scale) {
@@ -33,7 +43,7 @@ torch::Tensor attend(const torch::Tensor& q, const torch::Tensor& k, const torch
   // A row with no valid key is uniform here; the product with the mask
   // zeroes it (and its gradient) without a NaN. Rows with a valid key are
   // unchanged: their masked weights are already exactly 0.
-  torch::Tensor weights = torch::softmax(scores, -1) * valid.to(scores.scalar_type());  // [B, H, L, S]
+  torch::Tensor weights = softmax_in_type(scores, -1) * valid.to(scores.scalar_type());  // [B, H, L, S]
   return torch::matmul(weights, v);                                            // [B, H, L, d_head]
 }
 
@@ -86,18 +96,18 @@ torch::Tensor MultiHeadAttentionImpl::forward(const torch::Tensor& x, const torc
   auto split = [&](const torch::Tensor& t, int64_t n) {  // [B, n, D] -> [B, H, n, d_head]
     return t.view({B, n, m_heads, d_head}).transpose(1, 2);
   };
-  torch::Tensor q = split(m_q(x), L), k = split(m_k(y), S), v = split(m_v(y), S);
+  torch::Tensor q = split(linear(m_q, x), L), k = split(linear(m_k, y), S), v = split(linear(m_v, y), S);
   torch::Tensor o = masked_attention(q, k, v, key_valid);       // [B, H, L, d_head]
-  return m_out(o.transpose(1, 2).reshape({B, L, D}));          // [B, L, D]
+  return linear(m_out, o.transpose(1, 2).reshape({B, L, D}));  // [B, L, D]
 }
 
 torch::Tensor MultiHeadAttentionImpl::forward_segments(const torch::Tensor& x, const torch::Tensor& y,
                                                        const torch::Tensor& offsets) {
   const int64_t L = x.size(0), T = y.size(0), D = x.size(1), d_head = D / m_heads, C = offsets.size(0) - 1;
-  torch::Tensor q = m_q(x).view({L, m_heads, d_head}), k = m_k(y).view({T, m_heads, d_head}),
-                v = m_v(y).view({T, m_heads, d_head});
+  torch::Tensor q = linear(m_q, x).view({L, m_heads, d_head}), k = linear(m_k, y).view({T, m_heads, d_head}),
+                v = linear(m_v, y).view({T, m_heads, d_head});
   torch::Tensor o = segment_attention(q, k, v, offsets, 1.0 / std::sqrt(double(d_head)));  // [C, L, H, d_head]
-  return m_out(o.reshape({C, L, D}));                                                       // [C, L, D]
+  return linear(m_out, o.reshape({C, L, D}));                                               // [C, L, D]
 }
 
 AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation act) : m_act(act) {
@@ -121,7 +131,7 @@ torch::Tensor AttentionBlockImpl::finish(const torch::Tensor& x, const torch::Te
   // in attended's type: under bf16 autocast float32 seeds would widen the
   // whole [cells, seeds, D] sum to float32
   torch::Tensor h = apply_layer_norm(m_norm_attention, x.to(attended.scalar_type()) + attended);  // [B, L, D]
-  return apply_layer_norm(m_norm_output, h + activate(m_feed_forward(h), m_act));  // [B, L, D]
+  return apply_layer_norm(m_norm_output, h + activate(linear(m_feed_forward, h), m_act));  // [B, L, D]
 }
 
 torch::Tensor make_learned_tokens(int64_t count, int64_t width) {
@@ -136,12 +146,13 @@ PoolingAttentionImpl::PoolingAttentionImpl(int64_t width, int64_t heads, int64_t
 }
 
 torch::Tensor PoolingAttentionImpl::forward(const torch::Tensor& z, const torch::Tensor& valid) {
-  torch::Tensor s = m_seeds.unsqueeze(0).expand({z.size(0), m_seeds.size(0), m_seeds.size(1)});  // [B, k, D]
+  const torch::Tensor& seeds = product_parameter(m_seeds);
+  torch::Tensor s = seeds.unsqueeze(0).expand({z.size(0), seeds.size(0), seeds.size(1)});  // [B, k, D]
   return m_block(s, z, valid);                                                                   // [B, k, D]
 }
 
 torch::Tensor PoolingAttentionImpl::forward_segments(const torch::Tensor& z, const torch::Tensor& offsets) {
-  return m_block->forward_segments(m_seeds, z, offsets);  // [C, k, D]
+  return m_block->forward_segments(product_parameter(m_seeds), z, offsets);  // [C, k, D]
 }
 
 std::pair<torch::Tensor, torch::Tensor> prepend_token(const torch::Tensor& token, const torch::Tensor& tokens,

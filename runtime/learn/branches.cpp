@@ -26,7 +26,11 @@ ParallelBranches::ParallelBranches(const torch::Device& device, bool parallel) {
 }
 
 std::vector<torch::Tensor> ParallelBranches::run(const std::function<std::vector<torch::Tensor>()>& piece) {
-  const torch::NoGradGuard no_grad;  // a backward pass would run on the side stream
+  const torch::NoGradGuard no_grad;  // no graph that a later backward pass would run on the side stream
+  return run_with_grad(piece);
+}
+
+std::vector<torch::Tensor> ParallelBranches::run_with_grad(const std::function<std::vector<torch::Tensor>()>& piece) {
   if (!m_impl) return piece();
   // a stream of the pool per piece (the pool hands them out in turn)
   c10::cuda::CUDAStream side = c10::cuda::getStreamFromPool(/*isHighPriority=*/false, m_impl->main.device_index());
@@ -61,6 +65,10 @@ ParallelBranches::ParallelBranches(const torch::Device&, bool) {}
 
 std::vector<torch::Tensor> ParallelBranches::run(const std::function<std::vector<torch::Tensor>()>& piece) {
   const torch::NoGradGuard no_grad;
+  return piece();
+}
+
+std::vector<torch::Tensor> ParallelBranches::run_with_grad(const std::function<std::vector<torch::Tensor>()>& piece) {
   return piece();
 }
 

@@ -61,7 +61,7 @@ class ImpalaCnnImpl : public torch::nn::Module {
     for (const auto& stage : *m_stages) x = stage->as<torch::nn::Sequential>()->forward(x);
     x = activate(x, m_act);                                    // [N, C, s, s]
     x = m_flatten ? x.flatten(1) : x.mean({2, 3});             // [N, C s s] or [N, C]
-    return activate(m_head(x), m_act);                         // [N, head width]
+    return activate(linear(m_head, x), m_act);                        // [N, head width]
   }
 
  private:

@@ -37,6 +37,11 @@ struct ObsBatch {
   // a fixed pool of N x this many tokens (static shapes, capturable; where
   // the batch holds more, the lowest-ranked triangles are dropped).
   int64_t tokens_per_observation = 0;
+  // That pool packed once for all of an update's passes over the batch
+  // (learn/packing.h's pack_tokens of E and tri_mask; SacAgent::update sets
+  // them); undefined: each pass packs. No other function of an ObsBatch
+  // carries them over: they are E's and tri_mask's as they are now.
+  torch::Tensor packed_features, packed_offsets;
 
   int64_t batch_size() const { return nav.size(0); }
   // Every defined field moved to `device` (a copy only where it is elsewhere).

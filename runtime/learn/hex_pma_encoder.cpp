@@ -44,7 +44,8 @@ class HexPmaEncoder : public Encoder {
       // CUDA exactly the batch's tokens (their count read on the host)
       const int64_t capacity = obs.tokens_per_observation > 0 ? N * obs.tokens_per_observation
                                                               : std::max<int64_t>(1, tri_valid.sum().item<int64_t>());
-      const PackedTokens p = pack_tokens(obs.E, tri_valid, capacity);
+      const PackedTokens p = obs.packed_features.defined() ? PackedTokens{obs.packed_features, obs.packed_offsets}
+                                                           : pack_tokens(obs.E, tri_valid, capacity);
       torch::Tensor tokens = m_triangle_encoder(p.features);                           // [capacity, D]
       cells = m_cell_pma->forward_segments(tokens, p.offsets).view({N, M, S_tri, D});
     } else if (m_config.pack_slots) {

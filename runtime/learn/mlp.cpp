@@ -2,12 +2,17 @@
 
 #include <torch/nn/functional/activation.h>
 
+#include "learn/autocast.h"
 #include "learn/norm_act.h"
 
 namespace hexnav::learn {
 
 torch::Tensor activate(const torch::Tensor& x, Activation act) {
   return act == Activation::silu ? torch::silu(x) : torch::relu(x);
+}
+
+torch::Tensor linear(const torch::nn::Linear& layer, const torch::Tensor& x) {
+  return torch::linear(x, product_parameter(layer->weight), product_parameter(layer->bias));
 }
 
 ResidualLayerImpl::ResidualLayerImpl(int64_t width, Activation act) : m_act(act) {
@@ -23,7 +28,7 @@ torch::Tensor apply_layer_norm(torch::nn::LayerNorm& norm, const torch::Tensor& 
 
 torch::Tensor ResidualLayerImpl::forward(const torch::Tensor& x) {
   return residual_norm_act_linear(x, m_norm->weight, m_norm->bias, m_norm->options.eps(), after_norm(m_act),
-                                  m_linear->weight, m_linear->bias);
+                                  product_parameter(m_linear->weight), product_parameter(m_linear->bias));
 }
 
 MlpImpl::MlpImpl(int64_t in, int64_t width, int64_t layers, Activation act) : m_width(width) {
@@ -35,7 +40,7 @@ MlpImpl::MlpImpl(int64_t in, int64_t width, int64_t layers, Activation act) : m_
 }
 
 torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
-  torch::Tensor y = m_input(x);
+  torch::Tensor y = linear(m_input, x);
   for (const auto& layer : *m_residual) y = layer->as<ResidualLayer>()->forward(y);
   return apply_layer_norm(m_final_norm, y);
 }
@@ -45,6 +50,6 @@ ProjectedMlpImpl::ProjectedMlpImpl(int64_t in, int64_t width, int64_t layers, in
   m_projection = register_module("projection", torch::nn::Linear(width, out));
 }
 
-torch::Tensor ProjectedMlpImpl::forward(const torch::Tensor& x) { return m_projection(m_mlp(x)); }
+torch::Tensor ProjectedMlpImpl::forward(const torch::Tensor& x) { return linear(m_projection, m_mlp(x)); }
 
 }  // namespace hexnav::learn

@@ -15,6 +15,10 @@ namespace hexnav::learn {
 // act(x), elementwise: SiLU or ReLU.
 torch::Tensor activate(const torch::Tensor& x, Activation act);
 
+// layer(x), reading the bfloat16 copies of its weight and bias where the
+// pass's Bf16Autocast made them (learn/autocast.h).
+torch::Tensor linear(const torch::nn::Linear& layer, const torch::Tensor& x);
+
 // norm(x): on CUDA in float32 the fused kernel of learn/norm_act.h (the same
 // function, one pass each way), elsewhere the module itself.
 torch::Tensor apply_layer_norm(torch::nn::LayerNorm& norm, const torch::Tensor& x);

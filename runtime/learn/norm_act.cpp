@@ -1,7 +1,5 @@
 #include "learn/norm_act.h"
 
-#include <array>
-
 #include "learn/autocast.h"
 #include "learn/mlp.h"
 
@@ -73,29 +71,41 @@ torch::ScalarType normed_type(const torch::Tensor& x) {
 
 struct Normed {
   torch::Tensor y, mean, rstd;
+  torch::Tensor shifted;  // x2 + shift, where a shift was given
 };
 
 // The fused forward kernel over x2 [R, W] (contiguous, CUDA float32 or
-// bfloat16), y in y_type; the statistics in float32.
+// bfloat16), y in y_type; the statistics in float32; where `shift` [W] (of
+// x2's type, as y_type must then be) is defined, also x2 + shift.
 Normed fused_forward(const torch::Tensor& x2, const torch::Tensor& weight, const torch::Tensor& bias, double eps,
-                     AfterNorm act, torch::ScalarType y_type) {
+                     AfterNorm act, torch::ScalarType y_type, const torch::Tensor& shift = {}) {
   const auto stats = x2.options().dtype(torch::kFloat32);
   Normed n{torch::empty_like(x2, x2.options().dtype(y_type)), torch::empty({x2.size(0)}, stats),
-           torch::empty({x2.size(0)}, stats)};
+           torch::empty({x2.size(0)}, stats), shift.defined() ? torch::empty_like(x2) : torch::Tensor()};
 #if defined(HEXNAV_LEARN_CUDA_KERNELS)
   const c10::cuda::CUDAGuard guard(x2.device());
+  const torch::Tensor s = shift.defined() ? shift.contiguous() : shift;
   launch_norm_act_forward(kernel_args(x2, weight, bias, eps, act, y_type), n.y.data_ptr(), n.mean.data_ptr<float>(),
-                          n.rstd.data_ptr<float>(), c10::cuda::getCurrentCUDAStream().stream());
+                          n.rstd.data_ptr<float>(), s.defined() ? s.data_ptr() : nullptr,
+                          n.shifted.defined() ? n.shifted.data_ptr() : nullptr,
+                          c10::cuda::getCurrentCUDAStream().stream());
 #else
-  (void)weight, (void)bias, (void)eps, (void)act;
+  (void)weight, (void)bias, (void)eps, (void)act, (void)shift;
   TORCH_CHECK(false, "norm_act: this build has no CUDA kernels for the learner");
 #endif
   return n;
 }
 
-// dx [R, W] in x2's type (plus residual, of that type, where defined),
-// dweight and dbias [W] in float32; dy in the forward's y type.
-std::array<torch::Tensor, 3> fused_backward(const torch::Tensor& dy, const torch::Tensor& x2,
+struct NormGradients {
+  torch::Tensor dx;            // [R, W] in x2's type, the residual added where defined
+  torch::Tensor dweight, dbias;  // [W] float32
+  torch::Tensor residual_sum;  // [W] float32: the residual's column sums, where defined
+};
+
+// The fused backward kernel; dy in the forward's y type. The parameters'
+// gradients (and the residual's sums) from the blocks' partial sums in one
+// reduction, in a fixed order.
+NormGradients fused_backward(const torch::Tensor& dy, const torch::Tensor& x2,
                                             const torch::Tensor& weight, const torch::Tensor& bias, double eps,
                                             AfterNorm act, const torch::Tensor& mean, const torch::Tensor& rstd,
                                             const torch::Tensor& residual) {
@@ -106,19 +116,21 @@ std::array<torch::Tensor, 3> fused_backward(const torch::Tensor& dy, const torch
               "norm_act: the backward pass's gradients must be contiguous, the residual's of x's type");
   const c10::cuda::CUDAGuard guard(x2.device());
   const int64_t blocks = norm_act_backward_blocks(x2.size(0));
-  const auto partials = x2.options().dtype(torch::kFloat32);
-  torch::Tensor dweight = torch::empty({blocks, x2.size(1)}, partials);
-  torch::Tensor dbias = torch::empty({blocks, x2.size(1)}, partials);
+  // [dweight, dbias, residual sums] partials of each block
+  torch::Tensor partials =
+      torch::empty({residual.defined() ? 3 : 2, blocks, x2.size(1)}, x2.options().dtype(torch::kFloat32));
   launch_norm_act_backward(kernel_args(x2, weight, bias, eps, act, dy.scalar_type()), dy.data_ptr(),
                            mean.data_ptr<float>(), rstd.data_ptr<float>(),
                            residual.defined() ? residual.data_ptr() : nullptr, dx.data_ptr(),
-                           dweight.data_ptr<float>(), dbias.data_ptr<float>(),
+                           partials[0].data_ptr<float>(), partials[1].data_ptr<float>(),
+                           residual.defined() ? partials[2].data_ptr<float>() : nullptr,
                            c10::cuda::getCurrentCUDAStream().stream());
-  return {dx, dweight.sum(0), dbias.sum(0)};  // the blocks' partial sums, in a fixed order
+  const torch::Tensor sums = partials.sum(1);  // [2 or 3, W]
+  return {dx, sums[0], sums[1], residual.defined() ? sums[2] : torch::Tensor()};
 #else
   (void)dy, (void)weight, (void)bias, (void)eps, (void)act, (void)mean, (void)rstd, (void)residual;
   TORCH_CHECK(false, "norm_act: this build has no CUDA kernels for the learner");
-  return {dx, dx, dx};
+  return {dx, dx, dx, dx};
 #endif
 }
 
@@ -142,11 +154,17 @@ class NormActFunction : public torch::autograd::Function<NormActFunction> {
     const variable_list s = ctx->get_saved_variables();
     const auto y_type = torch::ScalarType(ctx->saved_data["y_type"].toInt());
     const torch::Tensor dy = rows_of(grad_outputs[0].to(y_type));
-    auto [dx, dweight, dbias] = fused_backward(dy, s[0], s[1], s[2], ctx->saved_data["eps"].toDouble(),
-                                               AfterNorm(ctx->saved_data["act"].toInt()), s[3], s[4], {});
-    return {dx.view(grad_outputs[0].sizes()), dweight, dbias, torch::Tensor(), torch::Tensor()};
+    const NormGradients g = fused_backward(dy, s[0], s[1], s[2], ctx->saved_data["eps"].toDouble(),
+                                           AfterNorm(ctx->saved_data["act"].toInt()), s[3], s[4], {});
+    return {g.dx.view(grad_outputs[0].sizes()), g.dweight, g.dbias, torch::Tensor(), torch::Tensor()};
   }
 };
+
+// Normed activations of up to this many values are kept for the backward
+// pass (a 64-row update's kernels are launch-bound: a recompute is one more
+// on the critical path); larger ones are recomputed there (the token rows
+// of a large batch: hundreds of MB a layer).
+constexpr int64_t kKeepNormedUpTo = int64_t(1) << 20;
 
 class ResidualNormActLinearFunction : public torch::autograd::Function<ResidualNormActLinearFunction> {
  public:
@@ -155,13 +173,19 @@ class ResidualNormActLinearFunction : public torch::autograd::Function<ResidualN
                                const torch::Tensor& linear_bias, double eps, int64_t act) {
     const torch::Tensor x2 = rows_of(x), nw = norm_weight.contiguous(), nb = norm_bias.contiguous();
     const torch::ScalarType y_type = normed_type(x2);  // the product's type
-    Normed n = fused_forward(x2, nw, nb, eps, AfterNorm(act), y_type);
-    // the bias in the product's epilogue; a float32 residual stream stays float32
-    torch::Tensor y = torch::addmm(linear_bias.to(y_type), n.y, linear_weight.to(y_type).t());
-    if (y_type == x2.scalar_type()) y.add_(x2);
-    else y = x2 + y;
-    // the normed activations are not kept: the backward pass recomputes them
-    ctx->save_for_backward({x2, nw, nb, linear_weight, n.mean, n.rstd});
+    const bool same_type = y_type == x2.scalar_type();
+    // x + b written by the norm kernel beside the normed activations, for the
+    // product to add its output to (one launch fewer, the residual stream
+    // read once); a float32 residual stream feeding a bfloat16 product stays
+    // float32, the bias in the product's epilogue
+    Normed n = fused_forward(x2, nw, nb, eps, AfterNorm(act), y_type,
+                             same_type ? linear_bias.to(y_type) : torch::Tensor());
+    torch::Tensor y;
+    if (same_type) y = n.shifted.addmm_(n.y, linear_weight.to(y_type).t());
+    else y = x2 + torch::addmm(linear_bias.to(y_type), n.y, linear_weight.to(y_type).t());
+    // large normed activations are not kept: the backward pass recomputes them
+    const torch::Tensor kept = n.y.numel() <= kKeepNormedUpTo ? n.y : torch::Tensor();
+    ctx->save_for_backward({x2, nw, nb, linear_weight, n.mean, n.rstd, kept});
     ctx->saved_data["eps"] = eps;
     ctx->saved_data["act"] = act;
     ctx->saved_data["y_type"] = int64_t(y_type);
@@ -175,13 +199,15 @@ class ResidualNormActLinearFunction : public torch::autograd::Function<ResidualN
     const AfterNorm act = AfterNorm(ctx->saved_data["act"].toInt());
     const auto y_type = torch::ScalarType(ctx->saved_data["y_type"].toInt());
     const torch::Tensor dy = rows_of(grad_outputs[0].to(x2.scalar_type()));        // the residual stream's type
-    const torch::Tensor h = fused_forward(x2, nw, nb, eps, act, y_type).y;  // the same values as the forward pass's
+    // the forward pass's values, kept or recomputed
+    const torch::Tensor h = s[6].defined() ? s[6] : fused_forward(x2, nw, nb, eps, act, y_type).y;
     const torch::Tensor dy_product = dy.to(y_type);
     const torch::Tensor dlinear_weight = dy_product.t().mm(h).to(linear_weight.scalar_type());
-    const torch::Tensor dlinear_bias = dy.sum(0, /*keepdim=*/false, linear_weight.scalar_type());
     const torch::Tensor dh = dy_product.mm(linear_weight.to(y_type));
-    auto [dx, dnw, dnb] = fused_backward(dh, x2, nw, nb, eps, act, mean, rstd, dy);  // dx includes the residual's dy
-    return {dx.view(grad_outputs[0].sizes()), dnw, dnb, dlinear_weight, dlinear_bias, torch::Tensor(), torch::Tensor()};
+    // dx includes the residual's dy; the linear bias's gradient is dy's column sums
+    const NormGradients g = fused_backward(dh, x2, nw, nb, eps, act, mean, rstd, dy);
+    return {g.dx.view(grad_outputs[0].sizes()), g.dweight, g.dbias, dlinear_weight,
+            g.residual_sum.to(linear_weight.scalar_type()), torch::Tensor(), torch::Tensor()};
   }
 };
 
@@ -227,8 +253,12 @@ torch::Tensor residual_norm_act_linear(const torch::Tensor& x, const torch::Tens
   TORCH_CHECK(linear_weight.sizes() == c10::IntArrayRef({W, W}) && linear_bias.sizes() == c10::IntArrayRef({W}),
               "residual_norm_act_linear: the linear layer's weight ", linear_weight.sizes(), " and bias ",
               linear_bias.sizes(), " must be [", W, ", ", W, "] and [", W, "]");
+  // the linear layer's parameters in float32, or both bfloat16 (a Bf16Autocast's copies)
+  const bool linear_types = linear_bias.scalar_type() == linear_weight.scalar_type() &&
+                            (linear_weight.scalar_type() == torch::kFloat32 ||
+                             (linear_weight.scalar_type() == torch::kBFloat16 && bf16_autocast_active()));
   if (!norm_act_fused(x) || norm_weight.scalar_type() != torch::kFloat32 ||
-      norm_bias.scalar_type() != torch::kFloat32 || linear_weight.scalar_type() != torch::kFloat32)
+      norm_bias.scalar_type() != torch::kFloat32 || !linear_types)
     return residual_norm_act_linear_reference(x, norm_weight, norm_bias, eps, act, linear_weight, linear_bias);
   return ResidualNormActLinearFunction::apply(x, norm_weight, norm_bias, linear_weight, linear_bias, eps,
                                               int64_t(act));

@@ -3,8 +3,9 @@
 // float32 one kernel forward and one backward (kernels/norm_act.cu) where
 // LibTorch runs a LayerNorm, an activation and their two backward passes,
 // and a residual layer x + Linear(act(LN(x))) that keeps only x for its
-// backward pass (the normed activations are recomputed there: a third of
-// the memory). Elsewhere (the CPU, other types, wider rows) the same
+// backward pass where the layer is large (the normed activations are
+// recomputed there: a third of the memory; small ones are kept, sparing a
+// launch). Elsewhere (the CPU, other types, wider rows) the same
 // functions in LibTorch ops, which are also the twins the tests check the
 // kernels against.
 #include <torch/types.h>

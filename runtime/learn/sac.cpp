@@ -81,7 +81,7 @@ PolicyHeadImpl::PolicyHeadImpl(const ModelConfig& c, int64_t h_width, Activation
 
 std::pair<torch::Tensor, torch::Tensor> PolicyHeadImpl::forward(const torch::Tensor& h) {
   torch::Tensor x = m_mlp(h);                    // [N, policy_width]
-  return {wide(m_mean(x)), squash_log_std(wide(m_log_std(x)))};  // [N, A], [N, A]
+  return {wide(linear(m_mean, x)), squash_log_std(wide(linear(m_log_std, x)))};  // [N, A], [N, A]
 }
 
 QHeadImpl::QHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
@@ -94,7 +94,7 @@ QHeadImpl::QHeadImpl(const ModelConfig& c, int64_t h_width, Activation act) {
 
 torch::Tensor QHeadImpl::forward(const torch::Tensor& h, const torch::Tensor& action) {
   torch::Tensor x = torch::cat({h, m_action_encoder(action)}, -1);  // [N, h_width + action width]
-  return wide(m_q(m_mixing(x))).squeeze(-1);                         // [N]
+  return wide(linear(m_q, m_mixing(x))).squeeze(-1);                        // [N]
 }
 
 Activation critic_activation(EncoderKind kind) {
@@ -131,6 +131,34 @@ std::pair<torch::Tensor, torch::Tensor> CriticImpl::heads(const torch::Tensor& h
 // ---------------------------------------------------------------- agent
 
 namespace {
+
+// The twin Q heads' parameters (the critic's after its encoder's).
+std::vector<torch::Tensor> heads_parameters(CriticImpl& critic) {
+  std::vector<torch::Tensor> p = critic.q1->parameters(), q2 = critic.q2->parameters();
+  p.insert(p.end(), q2.begin(), q2.end());
+  return p;
+}
+
+// Parameters that take no gradient for the scope: autograd then skips
+// their products' weight gradients.
+class FrozenParameters {
+ public:
+  explicit FrozenParameters(std::vector<torch::Tensor> parameters) : m_parameters(std::move(parameters)) {
+    for (torch::Tensor& p : m_parameters) {
+      m_required.push_back(p.requires_grad());
+      p.set_requires_grad(false);
+    }
+  }
+  ~FrozenParameters() {
+    for (size_t i = 0; i < m_parameters.size(); ++i) m_parameters[i].set_requires_grad(m_required[i]);
+  }
+  FrozenParameters(const FrozenParameters&) = delete;
+  FrozenParameters& operator=(const FrozenParameters&) = delete;
+
+ private:
+  std::vector<torch::Tensor> m_parameters;
+  std::vector<bool> m_required;
+};
 
 at::Generator make_sampling_generator(torch::Device device, uint64_t seed) {
   if (device.is_cpu()) return at::make_generator<at::CPUGeneratorImpl>(seed);
@@ -183,6 +211,8 @@ SacAgent::SacAgent(EncoderKind kind, const ModelConfig& model, const SacConfig& 
   }
   for (auto& p : m_target_critic->parameters()) p.set_requires_grad(false);
 
+  TORCH_CHECK(!sac.overlap_actor || sac.fewer_passes,
+              "SacConfig.overlap_actor needs fewer_passes: the actor loss reads the critic loss's encoding of x");
   TORCH_CHECK(!sac.bf16 || (m_device.is_cuda() && bf16_autocast_available()),
               "SacConfig.bf16 (precision \"bf16\") needs a CUDA device and LibTorch 2.x; this agent is on ", m_device,
               bf16_autocast_available() ? "" : " with LibTorch 1.x");
@@ -257,6 +287,14 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   // HEX-PMA's packed passes pool the batch's tokens at the update's capacity
   Batch pooled = batch;
   pooled.obs.tokens_per_observation = pooled.next_obs.tokens_per_observation = m_model.update_token_capacity;
+  // packed once for the passes over each (before the branches fork from this stream)
+  if (pools_tokens()) {
+    for (ObsBatch* o : {&pooled.obs, &pooled.next_obs}) {
+      const PackedTokens p = pack_tokens(o->E, o->tri_mask.to(torch::kBool), N * o->tokens_per_observation);
+      o->packed_features = p.features;
+      o->packed_offsets = p.offsets;
+    }
+  }
   const Batch& b = pooled;
   UpdateStats stats;
   stats.dropped_triangles = dropped_triangles(b);
@@ -271,19 +309,19 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   // others' (an eager dense update at batch 1024 ran out of 80 GB).
   ParallelBranches branches(m_device, N <= kParallelBranchesMaxBatch);
   const std::vector<torch::Tensor> next = branches.run([&] {
-    const Bf16Autocast autocast(m_sac.bf16);
+    const Bf16Autocast autocast(m_sac.bf16, m_actor->parameters());
     PolicySample sample = m_actor->sample(b.next_obs, noise.next);
     return std::vector<torch::Tensor>{sample.action, sample.log_prob};
   });
   const std::vector<torch::Tensor> next_h = branches.run([&] {
-    const Bf16Autocast autocast(m_sac.bf16);
+    const Bf16Autocast autocast(m_sac.bf16, m_target_critic->encoder->parameters());
     return std::vector<torch::Tensor>{m_target_critic->encoder->forward(b.next_obs)};
   });
   // every backward pass runs outside autocast (the fused ops' backward
   // passes take their forward's types)
   torch::Tensor critic_h_before_step;  // [N, h_width]: the actor loss's under fewer_passes
   auto [qf1_a_values, qf2_a_values] = [&] {
-    const Bf16Autocast autocast(m_sac.bf16);
+    const Bf16Autocast autocast(m_sac.bf16, m_critic->parameters());
     critic_h_before_step = m_critic->encoder->forward(b.obs);
     return m_critic->heads(critic_h_before_step, b.action);
   }();
@@ -291,7 +329,7 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor next_q_value;  // [N]
   {
     torch::NoGradGuard no_grad;
-    const Bf16Autocast autocast(m_sac.bf16);
+    const Bf16Autocast autocast(m_sac.bf16, heads_parameters(*m_target_critic));
     auto [qf1_next_target, qf2_next_target] = m_target_critic->heads(next_h[0], next[0]);
     next_q_value = soft_q_target(b.reward, b.terminated, b.discount, qf1_next_target, qf2_next_target, alpha, next[1]);
   }
@@ -299,8 +337,55 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   torch::Tensor qf_loss = critic_loss(qf1_a_values, qf2_a_values, next_q_value);
   mark("critic_forward");
   m_critic_optimizer->zero_grad();
+
+  // The actor loss. The critic takes no gradient from it: only the action
+  // path carries the actor's gradient. Under fewer_passes it reads the
+  // critic loss's encoding of x; else the critic's encoding is a branch
+  // beside the actor's forward pass. Returns pi.log_prob, its gradients
+  // gathered for the actor's step.
+  auto actor_pass = [&]() -> torch::Tensor {
+    const std::vector<torch::Tensor> critic_h =
+        m_sac.fewer_passes ? std::vector<torch::Tensor>{critic_h_before_step.detach()} : branches.run([&] {
+          const Bf16Autocast autocast(m_sac.bf16, m_critic->encoder->parameters());
+          return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
+        });
+    PolicySample pi;
+    torch::Tensor qf1_pi, qf2_pi;  // [N]
+    {
+      const Bf16Autocast autocast(m_sac.bf16, m_actor->parameters());
+      pi = m_actor->sample(b.obs, noise.actor);
+      if (!m_sac.fewer_passes) branches.join();
+      const FrozenParameters frozen(heads_parameters(*m_critic));
+      const Bf16Autocast heads_autocast(m_sac.bf16, heads_parameters(*m_critic));
+      std::tie(qf1_pi, qf2_pi) = m_critic->heads(critic_h[0], pi.action);
+    }
+    torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
+    mark("actor_forward");
+    m_actor_optimizer->zero_grad();
+    policy_loss.backward();
+    m_actor_optimizer->gather_gradients();
+    mark("actor_backward");
+    stats.actor_loss = policy_loss.detach();
+    stats.entropy = -pi.log_prob.detach().mean();
+    return pi.log_prob.detach();
+  };
+
+  // Critic step; under overlap_actor the actor's passes (on the critic from
+  // before its step) are a branch beside the critic's backward pass, with
+  // gradients: they run their own backward pass on the branch's stream.
+  // Without side streams they follow the critic's backward pass, which has
+  // freed its activations by then.
+  torch::Tensor log_pi_actor;  // [N]
+  if (m_sac.overlap_actor && branches.parallel()) {
+    const std::vector<torch::Tensor> out = branches.run_with_grad([&] {
+      return std::vector<torch::Tensor>{actor_pass(), stats.actor_loss, stats.entropy};
+    });
+    log_pi_actor = out[0], stats.actor_loss = out[1], stats.entropy = out[2];
+  }
   qf_loss.backward();
   mark("critic_backward");
+  if (m_sac.overlap_actor && !branches.parallel()) log_pi_actor = actor_pass();
+  branches.join();
   reduce_gradients(*m_critic_optimizer);
   mark("critic_reduce");
   m_critic_optimizer->step();
@@ -309,43 +394,21 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
   stats.q1 = qf1_a_values.detach().mean();
   stats.q2 = qf2_a_values.detach().mean();
 
-  // Actor step. The critic's encoding needs no gradient (only the action
-  // path carries the actor's gradient; the critic's own gradients from this
-  // backward are cleared by the next critic step's zero_grad): a branch
-  // beside the actor's forward pass.
-  const std::vector<torch::Tensor> critic_h =
-      m_sac.fewer_passes ? std::vector<torch::Tensor>{critic_h_before_step.detach()} : branches.run([&] {
-        const Bf16Autocast autocast(m_sac.bf16);
-        return std::vector<torch::Tensor>{m_critic->encoder->forward(b.obs)};
-      });
-  PolicySample pi;
-  torch::Tensor qf1_pi, qf2_pi;  // [N]
-  {
-    const Bf16Autocast autocast(m_sac.bf16);
-    pi = m_actor->sample(b.obs, noise.actor);
-    branches.join();
-    std::tie(qf1_pi, qf2_pi) = m_critic->heads(critic_h[0], pi.action);
-  }
-  torch::Tensor policy_loss = actor_loss(pi.log_prob, qf1_pi, qf2_pi, alpha);
-  mark("actor_forward");
-  m_actor_optimizer->zero_grad();
-  policy_loss.backward();
-  mark("actor_backward");
+  // Actor step (its passes here unless they ran beside the critic's).
+  if (!m_sac.overlap_actor) log_pi_actor = actor_pass();
   reduce_gradients(*m_actor_optimizer);
   mark("actor_reduce");
   m_actor_optimizer->step();
   mark("actor_step");
-  stats.actor_loss = policy_loss.detach();
-  stats.entropy = -pi.log_prob.detach().mean();
 
   // Temperature step, on a fresh sample of the updated actor (as CleanRL),
   // or under fewer_passes on the actor loss's sample.
   torch::Tensor log_pi;
   if (m_sac.fewer_passes) {
-    log_pi = pi.log_prob.detach();
+    log_pi = log_pi_actor;
   } else {
     torch::NoGradGuard no_grad;
-    const Bf16Autocast autocast(m_sac.bf16);
+    const Bf16Autocast autocast(m_sac.bf16, m_actor->parameters());
     log_pi = m_actor->sample(b.obs, noise.temperature).log_prob;
   }
   torch::Tensor alpha_loss = temperature_loss(m_log_alpha, log_pi, m_sac.target_entropy);
@@ -365,7 +428,7 @@ UpdateStats SacAgent::update(const Batch& batch, const UpdateNoise& noise) {
 torch::Tensor SacAgent::act(const ObsBatch& obs, bool deterministic) {
   check_obs_batch(obs, m_kind, m_model);
   torch::NoGradGuard no_grad;
-  const Bf16Autocast autocast(m_sac.bf16);
+  const Bf16Autocast autocast(m_sac.bf16, m_actor->parameters());
   auto [mean, log_std] = m_actor->forward(obs);
   if (deterministic) return torch::tanh(mean);
   return squashed_gaussian_sample(mean, log_std, standard_normal(mean.size(0))).action;

@@ -149,6 +149,9 @@ struct SacConfig {
                                  // encoding of x from the critic loss's pass (before the critic step), and
                                  // the temperature loss the actor loss's log pi (before the actor step);
                                  // off: CleanRL's order, each on the updated network (runtime/learn/README.md)
+  bool overlap_actor = false;    // with fewer_passes: the actor loss reads the critic from before its step
+                                 // (heads too), so on CUDA the actor's forward and backward passes run beside
+                                 // the critic's backward pass (learn/branches.h); off: the stepped heads
 };
 
 // One sampled batch of transitions.

@@ -64,6 +64,7 @@ void for_each_train_setting(Config& c, F&& f) {
   f("token_capacity", c.token_capacity);
   f("precision", c.precision);
   f("fewer_passes", c.fewer_passes);
+  f("overlap_actor", c.overlap_actor);
 }
 
 // A field as JSON (enums by their names) and back.
@@ -187,6 +188,8 @@ void validate(const TrainConfig& c) {
   if (c.out.empty()) reject("out (the run folder) is empty");
   if (c.precision != "fp32" && c.precision != "tf32" && c.precision != "bf16")
     reject("precision = \"" + c.precision + "\": fp32, tf32 or bf16");
+  if (c.overlap_actor && !c.fewer_passes)
+    reject("overlap_actor = true needs fewer_passes = true (the actor loss reads the critic loss's encoding)");
   if (c.precision == "bf16" && (c.device != "cuda" || !bf16_autocast_available()))
     reject("precision = \"bf16\" needs device = cuda and LibTorch 2.x (this run: device = " + c.device +
            (bf16_autocast_available() ? ")" : ", LibTorch 1.x)"));

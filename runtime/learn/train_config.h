@@ -62,6 +62,8 @@ struct TrainConfig {
                                   // about 136 (perf/RESULTS.md lists every family's)
   bool fewer_passes = false;      // SacConfig::fewer_passes: the actor and temperature losses reuse the critic
                                   // loss's encoding and the actor loss's log pi (two encoder passes fewer)
+  bool overlap_actor = false;     // SacConfig::overlap_actor (needs fewer_passes): the actor loss reads the
+                                  // critic from before its step, and runs beside the critic's backward pass
   std::string precision = "fp32"; // CUDA networks' matrix maths: "fp32", "tf32" (TensorFloat-32 GEMMs and
                                   // convolutions) or "bf16" (the networks' forward passes under bfloat16
                                   // autocast; float32 weights, optimiser and losses; LibTorch 2.x); the

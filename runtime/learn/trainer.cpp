@@ -100,6 +100,7 @@ SacConfig sac_config_of(const TrainConfig& config) {
   sac.seed = config.seed;
   sac.bf16 = config.precision == "bf16";
   sac.fewer_passes = config.fewer_passes;
+  sac.overlap_actor = config.overlap_actor;
   return sac;
 }
 

@@ -41,7 +41,7 @@ class TransformerEncoder : public Encoder {
     auto [x, x_valid] = prepend_token(m_cls, tokens, valid);              // [N, N_max+1, D], [N, N_max+1]
     for (const auto& layer : *m_self_attention) x = layer->as<AttentionBlock>()->forward(x, x, x_valid);
 
-    torch::Tensor nav = m_nav_out(activate(m_nav_down(m_nav_encoder(obs.nav)), m_act));  // [N, D]
+    torch::Tensor nav = linear(m_nav_out, activate(linear(m_nav_down, m_nav_encoder(obs.nav)), m_act));  // [N, D]
     torch::Tensor summary = m_cross_attention(nav.unsqueeze(1), x, x_valid).squeeze(1);   // [N, D]
     return m_mixing(summary);                                                              // [N, h_width]
   }

@@ -178,6 +178,7 @@ int run_train(CLI::App* cmd, TrainOptions& o) {
   HEXNAV_TAKE("--precision", precision)
   HEXNAV_TAKE("--token-capacity", token_capacity)
   HEXNAV_TAKE("--fewer-passes", fewer_passes)
+  HEXNAV_TAKE("--overlap-actor", overlap_actor)
 #undef HEXNAV_TAKE
   if (o.no_progress) c.progress = false;
   if (o.dry_run) {
@@ -250,6 +251,10 @@ void add_train_command(CLI::App& app, Action* action) {
   cmd->add_option("--fewer-passes", c.fewer_passes,
                   "The actor and temperature losses reuse the critic loss's encoding of x and the actor loss's "
                   "log pi (two encoder passes fewer an update; false: CleanRL's order)")
+      ->capture_default_str();
+  cmd->add_option("--overlap-actor", c.overlap_actor,
+                  "With --fewer-passes true: the actor loss reads the critic from before its step, and on CUDA "
+                  "runs beside the critic's backward pass")
       ->capture_default_str();
   cmd->add_option("--token-capacity", c.token_capacity,
                   "HEX-PMA, graphed update: triangle tokens per observation its batch pools; a fuller batch drops "

@@ -315,6 +315,67 @@ TEST_CASE("a graphed update computes the eager update: equal after the first rep
   }
 }
 
+TEST_CASE("overlap_actor on CUDA: the actor's side stream computes the loss by hand, repeats bit for bit and is "
+          "captured in a graph", "[gpu]") {
+  if (!cuda_or_skip()) return;
+  ModelConfig pooled = model_config(ModelSize::small);
+  pooled.update_token_capacity = 64;
+  const int64_t N = 32;  // within kParallelBranchesMaxBatch: the actor's passes on a side stream
+  for (bool bf16 : {false, true}) {
+    if (bf16 && !bf16_autocast_available()) continue;
+    INFO("bf16 " << bf16);
+    SacConfig overlap;
+    overlap.fewer_passes = overlap.overlap_actor = true;
+    overlap.bf16 = bf16;
+    test::deterministic_setup(36);
+    SacAgent eager(EncoderKind::hex_pma, pooled, overlap, torch::kCUDA);
+    test::deterministic_setup(36);
+    SacAgent again(EncoderKind::hex_pma, pooled, overlap, torch::kCUDA);
+    test::deterministic_setup(36);
+    SacAgent replayed_agent(EncoderKind::hex_pma, pooled, overlap, torch::kCUDA);
+    GraphedUpdate graphed(replayed_agent, 2);
+    SacConfig plain;
+    plain.bf16 = bf16;
+    for (int k = 0; k < 4; ++k) {
+      torch::manual_seed(uint64_t(3000 + k));
+      Batch b = random_batch(EncoderKind::hex_pma, pooled, N);
+      const UpdateNoise noise = eager.draw_noise(N);
+      double expected = 0;
+      if (k == 0) {  // by hand, serially on one stream: the actor and the critic before their steps
+        test::deterministic_setup(36);
+        SacAgent before(EncoderKind::hex_pma, pooled, plain, torch::kCUDA);
+        Batch pooled_batch = b;
+        pooled_batch.obs.tokens_per_observation = pooled.update_token_capacity;
+        torch::NoGradGuard no_grad;
+        const Bf16Autocast autocast(bf16);
+        const PolicySample pi = before.actor()->sample(pooled_batch.obs, noise.actor);
+        auto [q1, q2] = before.critic()->heads(before.critic()->encoder->forward(pooled_batch.obs), pi.action);
+        expected = actor_loss(pi.log_prob, q1, q2, before.log_alpha().exp()).item<double>();
+      }
+      const UpdateStats e = eager.update(b, noise);
+      const UpdateStats a = again.update(b, noise);
+      const UpdateStats g = graphed.update(b, noise);
+      CHECK(torch::equal(e.actor_loss, a.actor_loss));
+      CHECK(torch::equal(eager.actor_optimizer().flat_parameters(), again.actor_optimizer().flat_parameters()));
+      if (k == 0) {
+        std::cout << "overlap_actor, bf16 " << bf16 << ": actor loss " << e.actor_loss.item<double>()
+                  << ", by hand " << expected << "\n";
+        // bf16: the update's products read one flat buffer of copies, autocast's
+        // its own casts, whose other alignments let cuBLAS pick other kernels
+        // (other summation orders, bfloat16 roundings)
+        CHECK(e.actor_loss.item<double>() == Approx(expected).epsilon(bf16 ? 1e-2 : 1e-5));
+      }
+      if (k == 2) {  // the first replay, from the eager agent's state
+        REQUIRE(graphed.captured());
+        const torch::Tensor r = replayed_agent.actor_optimizer().flat_parameters();
+        const torch::Tensor x = eager.actor_optimizer().flat_parameters();
+        CHECK(((r - x).abs().max() / x.abs().max()).item<double>() <= 1e-6);
+        CHECK(std::abs((g.actor_loss - e.actor_loss).item<double>()) <= 1e-6 * std::abs(e.actor_loss.item<double>()));
+      }
+    }
+  }
+}
+
 TEST_CASE("a bf16 update follows the fp32 update's gradients, repeats bit for bit and is captured in a graph",
           "[gpu]") {
   if (!cuda_or_skip()) return;

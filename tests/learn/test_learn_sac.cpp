@@ -229,6 +229,44 @@ TEST_CASE("fewer_passes: the actor loss reads the encoding from before the criti
   }
 }
 
+TEST_CASE("overlap_actor: the actor loss reads the critic from before its step, heads included; the critic and "
+          "temperature steps are fewer_passes' own") {
+  const ModelConfig c = model_config(ModelSize::small);
+  const int64_t N = 8;
+  for (EncoderKind kind : {EncoderKind::hex_pma, EncoderKind::impoola}) {
+    INFO(encoder_kind_name(kind));
+    SacConfig fewer;
+    fewer.fewer_passes = true;
+    SacConfig overlap = fewer;
+    overlap.overlap_actor = true;
+    test::deterministic_setup(24);
+    SacAgent overlapped(kind, c, overlap, torch::kCPU);
+    test::deterministic_setup(24);
+    SacAgent reused(kind, c, fewer, torch::kCPU);
+    test::deterministic_setup(24);
+    SacAgent before(kind, c, SacConfig{}, torch::kCPU);  // never updated: the state the losses start from
+    torch::manual_seed(6);
+    const Batch b = random_batch(kind, c, N);
+    const UpdateNoise noise = before.draw_noise(N);
+    const UpdateStats o = overlapped.update(b, noise), r = reused.update(b, noise);
+    CHECK(torch::equal(o.critic_loss, r.critic_loss));
+    CHECK(torch::equal(overlapped.critic_optimizer().flat_parameters(), reused.critic_optimizer().flat_parameters()));
+    CHECK(torch::equal(o.temperature_loss, r.temperature_loss));  // the actor loss's log pi, the same sample
+    // by hand: the actor and the critic (encoder and heads) before their steps
+    torch::NoGradGuard no_grad;
+    const PolicySample pi = before.actor()->sample(b.obs, noise.actor);
+    const torch::Tensor h_before = before.critic()->encoder->forward(b.obs);
+    auto [q1, q2] = before.critic()->heads(h_before, pi.action);
+    const double expected = actor_loss(pi.log_prob, q1, q2, before.log_alpha().exp()).item<double>();
+    CHECK(o.actor_loss.item<double>() == Approx(expected).epsilon(1e-6));
+    CHECK(r.actor_loss.item<double>() != Approx(expected).epsilon(1e-6));  // fewer_passes': the stepped heads
+  }
+  SacConfig alone;
+  alone.overlap_actor = true;
+  CHECK_THAT(test::torch_error_message([&] { SacAgent(EncoderKind::hex_pma, c, alone, torch::kCPU); }),
+             Catch::Contains("overlap_actor needs fewer_passes"));
+}
+
 TEST_CASE("save, load and update give bit-identical parameters to an uninterrupted update") {
   for (EncoderKind kind : {EncoderKind::hex_attn, EncoderKind::impoola}) {
     test::deterministic_setup(22);

@@ -171,6 +171,11 @@ TEST_CASE("settings that would train nothing, never end or mean nothing are refu
                       Catch::Contains("needs a CUDA device"));
   }
   c = tiny("unused");
+  c.overlap_actor = true;
+  CHECK_THROWS_WITH(validate(c), Catch::Contains("overlap_actor = true needs fewer_passes = true"));
+  c.fewer_passes = true;
+  CHECK_NOTHROW(validate(c));
+  c = tiny("unused");
   c.target_entropy = -2;  // SAC's usual -|A|: a negative target is a setting, not an error
   CHECK_NOTHROW(validate(c));
   // sizes whose replay or observation batches cannot fit are refused before anything is allocated
