@@ -1,6 +1,7 @@
 #include "learn/mlp.h"
 
 #include <torch/nn/functional/activation.h>
+#include <torch/nn/functional/linear.h>
 
 #include "learn/autocast.h"
 #include "learn/norm_act.h"
@@ -12,7 +13,12 @@ torch::Tensor activate(const torch::Tensor& x, Activation act) {
 }
 
 torch::Tensor linear(const torch::nn::Linear& layer, const torch::Tensor& x) {
-  return torch::linear(x, product_parameter(layer->weight), product_parameter(layer->bias));
+  const torch::Tensor &w = product_parameter(layer->weight), &b = product_parameter(layer->bias);
+  // On the CPU nn::Linear's own maths (a batched input: matmul, then the
+  // bias added), whose roundings the learning test's fixed trajectory pins
+  // (test_learn_learns.cpp); on CUDA at::linear, the bias in the product.
+  if (!x.is_cuda()) return torch::nn::functional::linear(x, w, b);
+  return torch::linear(x, w, b);
 }
 
 ResidualLayerImpl::ResidualLayerImpl(int64_t width, Activation act) : m_act(act) {
