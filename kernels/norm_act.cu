@@ -1,12 +1,14 @@
 // The fused LayerNorm + activation (kernels/norm_act_launch.h): a warp per
-// row with the row's features in registers (lane l holds features l, l + 32,
-// ...: every load and store is a whole 128-byte line). The backward pass
+// row with the row's features in registers, loaded and stored as whole
+// vectors where the width and alignment allow (feature_of below). The backward pass
 // sums the parameters' gradients per block in registers and shared memory in
 // a fixed order, and the caller sums the blocks: no atomics, so a run
 // repeats bit for bit.
 #include <cuda_bf16.h>
 
 #include <algorithm>
+#include <cstdint>
+#include <initializer_list>
 #include <string>
 #include <type_traits>
 
@@ -55,53 +57,119 @@ __device__ inline float activate_slope(float a) {
   return 1.0f;
 }
 
-// A row's features into v (0 past the width); its mean and rstd.
-template <int kPerLane, class X>
-__device__ inline void load_row(const NormActArgs& a, int64_t row, int lane, float (&v)[kPerLane], float& mean,
-                                float& rstd) {
-  const X* x = static_cast<const X*>(a.x) + row * a.width;
+// Where a row's features lie in its lane's registers. Contiguous (width =
+// 32 kPerLane, every pointer aligned to a lane's share): lane l holds features
+// l kPerLane .. l kPerLane + kPerLane - 1, loaded and stored as whole vectors
+// (a bfloat16 row of 256 in one 16-byte load a lane). Strided (any other
+// width or alignment): lane l holds features l, l + 32, ...
+template <int kPerLane, bool kContiguous>
+__device__ inline int feature_of(int lane, int i) {
+  return kContiguous ? lane * kPerLane + i : lane + 32 * i;
+}
+
+// kPerLane values of T as one aligned vector (at most 16 bytes a load).
+template <int kPerLane, class T>
+struct alignas(kPerLane * sizeof(T) < 16 ? kPerLane * sizeof(T) : 16) LaneVector {
+  T v[kPerLane];
+};
+
+// Bytes of a lane's share of a contiguous row: the alignment every pointer
+// needs for the contiguous layout.
+template <int kPerLane, class T>
+constexpr size_t lane_alignment() {
+  return alignof(LaneVector<kPerLane, T>);
+}
+
+// v[i] = row[feature_of(lane, i)] as float (0 past the width).
+template <int kPerLane, bool kContiguous, class T>
+__device__ inline void load_lane(const T* row, int width, int lane, float (&v)[kPerLane]) {
+  if constexpr (kContiguous) {
+    const LaneVector<kPerLane, T> p = reinterpret_cast<const LaneVector<kPerLane, T>*>(row)[lane];
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) v[i] = to_float(p.v[i]);
+  } else {
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) {
+      const int c = feature_of<kPerLane, false>(lane, i);
+      v[i] = c < width ? to_float(row[c]) : 0.0f;
+    }
+  }
+}
+
+// row[feature_of(lane, i)] = v[i] (within the width).
+template <int kPerLane, bool kContiguous, class T>
+__device__ inline void store_lane(T* row, int width, int lane, const float (&v)[kPerLane]) {
+  if constexpr (kContiguous) {
+    LaneVector<kPerLane, T> p;
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) p.v[i] = from_float<T>(v[i]);
+    reinterpret_cast<LaneVector<kPerLane, T>*>(row)[lane] = p;
+  } else {
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) {
+      const int c = feature_of<kPerLane, false>(lane, i);
+      if (c < width) row[c] = from_float<T>(v[i]);
+    }
+  }
+}
+
+// A row's mean and rstd from its lane values v (0 past the width).
+template <int kPerLane, bool kContiguous>
+__device__ inline void row_statistics(const NormActArgs& a, int lane, const float (&v)[kPerLane], float& mean,
+                                      float& rstd) {
   float sum = 0.0f;
 #pragma unroll
-  for (int i = 0; i < kPerLane; ++i) {
-    const int c = lane + 32 * i;
-    v[i] = c < a.width ? to_float(x[c]) : 0.0f;
-    sum += v[i];
-  }
+  for (int i = 0; i < kPerLane; ++i) sum += v[i];
   mean = warp_sum(sum) / float(a.width);
   float squares = 0.0f;
 #pragma unroll
   for (int i = 0; i < kPerLane; ++i) {
-    const float d = lane + 32 * i < a.width ? v[i] - mean : 0.0f;
+    const float d = feature_of<kPerLane, kContiguous>(lane, i) < a.width ? v[i] - mean : 0.0f;
     squares += d * d;
   }
   rstd = rsqrtf(warp_sum(squares) / float(a.width) + a.eps);
 }
 
-template <int kPerLane, NormActivation Act, class X, class Y>
-__global__ void __launch_bounds__(kNormActThreads)
+// Rows each warp of the forward pass takes, their loads issued together:
+// with one row a warp too few bytes are in flight for the memory's
+// bandwidth (a bfloat16 row of 256 is 512 bytes). Four blocks an SM (at
+// most 64 registers a thread).
+constexpr int kForwardRowsPerWarp = 2;
+constexpr int kForwardRowsPerBlock = kWarpsPerBlock * kForwardRowsPerWarp;
+
+template <int kPerLane, bool kContiguous, NormActivation Act, class X, class Y>
+__global__ void __launch_bounds__(kNormActThreads, 4)
     norm_act_forward_kernel(NormActArgs a, Y* y, float* mean_out, float* rstd_out, const Y* shift, X* shifted) {
-  const int64_t row = int64_t(blockIdx.x) * kWarpsPerBlock + threadIdx.x / 32;
+  const int64_t first = (int64_t(blockIdx.x) * kWarpsPerBlock + threadIdx.x / 32) * kForwardRowsPerWarp;
   const int lane = int(threadIdx.x % 32);
-  if (row >= a.rows) return;
-  float v[kPerLane], mean, rstd;
-  load_row<kPerLane, X>(a, row, lane, v, mean, rstd);
-  Y* out = y + row * a.width;
+  float v[kForwardRowsPerWarp][kPerLane];
 #pragma unroll
-  for (int i = 0; i < kPerLane; ++i) {
-    const int c = lane + 32 * i;
-    if (c < a.width) out[c] = from_float<Y>(activate<Act>((v[i] - mean) * rstd * a.gamma[c] + a.beta[c]));
-  }
-  if (shifted != nullptr) {
-    X* s = shifted + row * a.width;
+  for (int k = 0; k < kForwardRowsPerWarp; ++k)
+    if (first + k < a.rows)
+      load_lane<kPerLane, kContiguous>(static_cast<const X*>(a.x) + (first + k) * a.width, a.width, lane, v[k]);
+  float gamma[kPerLane], beta[kPerLane];
+  load_lane<kPerLane, kContiguous>(a.gamma, a.width, lane, gamma);
+  load_lane<kPerLane, kContiguous>(a.beta, a.width, lane, beta);
 #pragma unroll
-    for (int i = 0; i < kPerLane; ++i) {
-      const int c = lane + 32 * i;
-      if (c < a.width) s[c] = from_float<X>(v[i] + to_float(shift[c]));
+  for (int k = 0; k < kForwardRowsPerWarp; ++k) {
+    const int64_t row = first + k;
+    if (row >= a.rows) break;  // the same for the whole warp
+    float mean, rstd, out[kPerLane];
+    row_statistics<kPerLane, kContiguous>(a, lane, v[k], mean, rstd);
+#pragma unroll
+    for (int i = 0; i < kPerLane; ++i) out[i] = activate<Act>((v[k][i] - mean) * rstd * gamma[i] + beta[i]);
+    store_lane<kPerLane, kContiguous>(y + row * a.width, a.width, lane, out);
+    if (shifted != nullptr) {
+      float s[kPerLane];
+      load_lane<kPerLane, kContiguous>(shift, a.width, lane, s);
+#pragma unroll
+      for (int i = 0; i < kPerLane; ++i) s[i] += v[k][i];
+      store_lane<kPerLane, kContiguous>(shifted + row * a.width, a.width, lane, s);
     }
-  }
-  if (lane == 0) {
-    mean_out[row] = mean;
-    rstd_out[row] = rstd;
+    if (lane == 0) {
+      mean_out[row] = mean;
+      rstd_out[row] = rstd;
+    }
   }
 }
 
@@ -113,65 +181,72 @@ int64_t rows_per_backward_block(int64_t rows) {
   return std::max<int64_t>(kWarpsPerBlock, (per_block + kWarpsPerBlock - 1) / kWarpsPerBlock * kWarpsPerBlock);
 }
 
-template <int kPerLane, NormActivation Act, class X, class Y>
-__global__ void __launch_bounds__(kNormActThreads)
+// The slot of feature c in a warp's [kPerLane][32] shared sums: (i, lane)
+// for c = feature_of(lane, i), so a warp's 32 lanes add into 32 banks.
+template <int kPerLane, bool kContiguous>
+__device__ inline int slot_of(int c) {
+  return kContiguous ? (c % kPerLane) * 32 + c / kPerLane : c;
+}
+
+// Each warp sums its rows' parameter gradients in its own shared rows (a
+// lane only ever adds into its own features' slots, in row order), then the
+// block sums its warps in warp order: the same sums every run. The sums out
+// of registers leave room for four blocks an SM (at most 64 registers a
+// thread): the loads of enough rows in flight to approach the memory's
+// bandwidth.
+template <int kPerLane, bool kContiguous, NormActivation Act, class X, class Y>
+__global__ void __launch_bounds__(kNormActThreads, 4)
     norm_act_backward_kernel(NormActArgs a, const Y* dy, const float* mean_in, const float* rstd_in,
                              const X* residual, X* dx, float* dgamma_partial, float* dbeta_partial,
                              float* residual_partial, int64_t rows_per_block) {
-  __shared__ float dgamma_warp[kWarpsPerBlock][kNormActMaxWidth];
-  __shared__ float dbeta_warp[kWarpsPerBlock][kNormActMaxWidth];
-  __shared__ float residual_warp[kWarpsPerBlock][kNormActMaxWidth];
+  __shared__ float dgamma_warp[kWarpsPerBlock][kPerLane * 32];
+  __shared__ float dbeta_warp[kWarpsPerBlock][kPerLane * 32];
+  __shared__ float residual_warp[kWarpsPerBlock][kPerLane * 32];
   const int warp = int(threadIdx.x / 32), lane = int(threadIdx.x % 32);
-  float dgamma[kPerLane] = {}, dbeta[kPerLane] = {}, residual_sum[kPerLane] = {};
+#pragma unroll
+  for (int i = 0; i < kPerLane; ++i) dgamma_warp[warp][i * 32 + lane] = dbeta_warp[warp][i * 32 + lane] =
+      residual_warp[warp][i * 32 + lane] = 0.0f;
   const int64_t first = int64_t(blockIdx.x) * rows_per_block;
   const int64_t last = first + rows_per_block < a.rows ? first + rows_per_block : a.rows;
   const float inv_width = 1.0f / float(a.width);
   for (int64_t row = first + warp; row < last; row += kWarpsPerBlock) {
-    const X* x = static_cast<const X*>(a.x) + row * a.width;
-    const Y* g_out = dy + row * a.width;
+    // every load of the row first: they are in flight together
+    float u[kPerLane], g[kPerLane], r[kPerLane];
+    load_lane<kPerLane, kContiguous>(static_cast<const X*>(a.x) + row * a.width, a.width, lane, u);
+    load_lane<kPerLane, kContiguous>(dy + row * a.width, a.width, lane, g);
+    if (residual != nullptr) load_lane<kPerLane, kContiguous>(residual + row * a.width, a.width, lane, r);
     const float mean = mean_in[row], rstd = rstd_in[row];
-    float u[kPerLane], g[kPerLane], sum_g = 0.0f, sum_gu = 0.0f;
+    float sum_g = 0.0f, sum_gu = 0.0f;
 #pragma unroll
     for (int i = 0; i < kPerLane; ++i) {
-      const int c = lane + 32 * i;
-      u[i] = g[i] = 0.0f;
-      if (c >= a.width) continue;
-      u[i] = (to_float(x[c]) - mean) * rstd;
-      const float da = to_float(g_out[c]) * activate_slope<Act>(u[i] * a.gamma[c] + a.beta[c]);
-      dgamma[i] += da * u[i];
-      dbeta[i] += da;
-      g[i] = da * a.gamma[c];
+      // past the width u and g are 0 and contribute nothing
+      const int c = feature_of<kPerLane, kContiguous>(lane, i);
+      const float gamma = c < a.width ? a.gamma[c] : 0.0f, beta = c < a.width ? a.beta[c] : 0.0f;
+      u[i] = c < a.width ? (u[i] - mean) * rstd : 0.0f;
+      const float da = g[i] * activate_slope<Act>(u[i] * gamma + beta);
+      dgamma_warp[warp][i * 32 + lane] += da * u[i];
+      dbeta_warp[warp][i * 32 + lane] += da;
+      if (residual != nullptr) residual_warp[warp][i * 32 + lane] += r[i];
+      g[i] = da * gamma;
       sum_g += g[i];
       sum_gu += g[i] * u[i];
     }
     sum_g = warp_sum(sum_g) * inv_width;
     sum_gu = warp_sum(sum_gu) * inv_width;
-    X* out = dx + row * a.width;
+    float out[kPerLane];
 #pragma unroll
-    for (int i = 0; i < kPerLane; ++i) {
-      const int c = lane + 32 * i;
-      if (c >= a.width) continue;
-      const float r = residual != nullptr ? to_float(residual[row * a.width + c]) : 0.0f;
-      residual_sum[i] += r;
-      out[c] = from_float<X>(rstd * (g[i] - sum_g - u[i] * sum_gu) + r);
-    }
-  }
-#pragma unroll
-  for (int i = 0; i < kPerLane; ++i) {
-    const int c = lane + 32 * i;
-    if (c < a.width) {
-      dgamma_warp[warp][c] = dgamma[i];
-      dbeta_warp[warp][c] = dbeta[i];
-      residual_warp[warp][c] = residual_sum[i];
-    }
+    for (int i = 0; i < kPerLane; ++i)
+      out[i] = rstd * (g[i] - sum_g - u[i] * sum_gu) + (residual != nullptr ? r[i] : 0.0f);
+    store_lane<kPerLane, kContiguous>(dx + row * a.width, a.width, lane, out);
   }
   __syncthreads();
   for (int c = int(threadIdx.x); c < a.width; c += kNormActThreads) {
+    const int slot = slot_of<kPerLane, kContiguous>(c);
     float sg = 0.0f, sb = 0.0f, sr = 0.0f;
     for (int w = 0; w < kWarpsPerBlock; ++w) {  // in warp order: the same sum every run
-      sg += dgamma_warp[w][c];
-      sb += dbeta_warp[w][c];
-      sr += residual_warp[w][c];
+      sg += dgamma_warp[w][slot];
+      sb += dbeta_warp[w][slot];
+      sr += residual_warp[w][slot];
     }
     dgamma_partial[int64_t(blockIdx.x) * a.width + c] = sg;
     dbeta_partial[int64_t(blockIdx.x) * a.width + c] = sb;
@@ -216,6 +291,28 @@ void with_norm_act(const NormActArgs& a, F&& f) {
   else by_act(std::integral_constant<int, 8>{});
 }
 
+// Whether every pointer is aligned to a lane's share of a contiguous row.
+template <int kPerLane, class T>
+bool lane_aligned(std::initializer_list<const void*> pointers) {
+  for (const void* p : pointers)
+    if (p != nullptr && reinterpret_cast<uintptr_t>(p) % lane_alignment<kPerLane, T>() != 0) return false;
+  return true;
+}
+
+// f(contiguous layout?) for a row of width = 32 kPerLane whose x-typed and
+// y-typed pointers (and the float32 gamma and beta) are aligned for it;
+// the strided layout otherwise (at kPerLane = 1 the two are one).
+template <int kPerLane, class X, class Y, class F>
+void with_layout(const NormActArgs& a, std::initializer_list<const void*> x_pointers,
+                 std::initializer_list<const void*> y_pointers, F&& f) {
+  if constexpr (kPerLane > 1) {
+    if (a.width == 32 * kPerLane && lane_aligned<kPerLane, X>(x_pointers) && lane_aligned<kPerLane, Y>(y_pointers) &&
+        lane_aligned<kPerLane, float>({a.gamma, a.beta}))
+      return f(std::true_type{});
+  }
+  f(std::false_type{});
+}
+
 }  // namespace
 
 void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* rstd, const void* shift,
@@ -226,10 +323,14 @@ void launch_norm_act_forward(const NormActArgs& a, void* y, float* mean, float* 
   with_norm_act(a, [&](auto per_lane, auto act, auto x_storage, auto y_storage) {
     using X = typename decltype(x_storage)::type;
     using Y = typename decltype(y_storage)::type;
-    launch_kernel("norm_act_forward_kernel",
-                  norm_act_forward_kernel<decltype(per_lane)::value, decltype(act)::value, X, Y>,
-                  dim3(unsigned((a.rows + kWarpsPerBlock - 1) / kWarpsPerBlock)), dim3(kNormActThreads), 0, stream, a,
-                  static_cast<Y*>(y), mean, rstd, static_cast<const Y*>(shift), static_cast<X*>(shifted));
+    constexpr int kPerLane = decltype(per_lane)::value;
+    with_layout<kPerLane, X, Y>(a, {a.x, shifted}, {y, shift}, [&](auto contiguous) {
+      launch_kernel("norm_act_forward_kernel",
+                    norm_act_forward_kernel<kPerLane, decltype(contiguous)::value, decltype(act)::value, X, Y>,
+                    dim3(unsigned((a.rows + kForwardRowsPerBlock - 1) / kForwardRowsPerBlock)), dim3(kNormActThreads),
+                    0, stream,
+                    a, static_cast<Y*>(y), mean, rstd, static_cast<const Y*>(shift), static_cast<X*>(shifted));
+    });
   });
 }
 
@@ -244,11 +345,14 @@ void launch_norm_act_backward(const NormActArgs& a, const void* dy, const float*
   with_norm_act(a, [&](auto per_lane, auto act, auto x_storage, auto y_storage) {
     using X = typename decltype(x_storage)::type;
     using Y = typename decltype(y_storage)::type;
-    launch_kernel("norm_act_backward_kernel",
-                  norm_act_backward_kernel<decltype(per_lane)::value, decltype(act)::value, X, Y>,
-                  dim3(unsigned(norm_act_backward_blocks(a.rows))), dim3(kNormActThreads), 0, stream, a,
-                  static_cast<const Y*>(dy), mean, rstd, static_cast<const X*>(residual), static_cast<X*>(dx),
-                  dgamma_partial, dbeta_partial, residual_partial, rows_per_backward_block(a.rows));
+    constexpr int kPerLane = decltype(per_lane)::value;
+    with_layout<kPerLane, X, Y>(a, {a.x, residual, dx}, {dy}, [&](auto contiguous) {
+      launch_kernel("norm_act_backward_kernel",
+                    norm_act_backward_kernel<kPerLane, decltype(contiguous)::value, decltype(act)::value, X, Y>,
+                    dim3(unsigned(norm_act_backward_blocks(a.rows))), dim3(kNormActThreads), 0, stream, a,
+                    static_cast<const Y*>(dy), mean, rstd, static_cast<const X*>(residual), static_cast<X*>(dx),
+                    dgamma_partial, dbeta_partial, residual_partial, rows_per_backward_block(a.rows));
+    });
   });
 }
 

@@ -34,6 +34,7 @@
 #include "learn/trainer.h"
 #include "tensors/torch_tensors.h"
 
+#include "learn/graphed_policy.h"
 #include "learn/graphed_update.h"
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -183,8 +184,8 @@ std::vector<std::pair<std::string, double>> phase_ms(SacAgent& agent, const Batc
 // update; and the totals, whose ratio is the mean kernel's duration. The
 // graphed update runs the same kernels without the host's gaps. Beside
 // them the ATen ops whose inputs mix float32 and bfloat16 (each a casting
-// kernel under bf16 autocast), by name, input types and shapes, and the ops
-// that called them.
+// kernel under bf16 autocast), the additions, zero fills and same-type
+// copies, by name, input types and shapes, and the ops that called them.
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
 // The host ops among `events` that `chosen` picks, by name, input types and
 // shapes, each with the innermost ops around it on its thread (its
@@ -240,6 +241,10 @@ bool adds(const torch::autograd::profiler::KinetoEvent& e) { return e.name() == 
 
 // Zero fills (each a memset or a fill kernel).
 bool zeroes(const torch::autograd::profiler::KinetoEvent& e) { return e.name() == "aten::zero_"; }
+
+// Copies that keep the type (a layout change: contiguous(), cat, a view
+// written back), each a copy kernel; casts are among the mixed-type ops.
+bool copies(const torch::autograd::profiler::KinetoEvent& e) { return e.name() == "aten::copy_" && !mixes_types(e); }
 #endif
 
 nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device d, int updates) {
@@ -277,6 +282,7 @@ nlohmann::json kernel_profile(SacAgent& agent, const Batch& batch, torch::Device
   out["mixed_type_ops"] = host_ops(result->events(), updates, mixes_types);
   out["add_ops"] = host_ops(result->events(), updates, adds);
   out["zero_ops"] = host_ops(result->events(), updates, zeroes);
+  out["copy_ops"] = host_ops(result->events(), updates, copies);
   std::vector<std::pair<std::string, Sum>> sorted(by_name.begin(), by_name.end());
   std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.second.ns > b.second.ns; });
   nlohmann::json kernels = nlohmann::json::array();
@@ -306,7 +312,8 @@ void print_kernel_profile(const nlohmann::json& p, int64_t batch) {
                 k["name"].get<std::string>().c_str());
   }
   for (const auto& [key, title] : {std::pair<const char*, const char*>{"mixed_type_ops", "ops with float32 and bfloat16 inputs"},
-                                    {"add_ops", "additions"}, {"zero_ops", "zero fills"}}) {
+                                    {"add_ops", "additions"}, {"zero_ops", "zero fills"},
+                                    {"copy_ops", "copies of one type"}}) {
     if (!p.contains(key) || p[key].empty()) continue;
     std::printf("  %s, per update:\n", title);
     shown = 0;
@@ -456,8 +463,10 @@ int main(int argc, char** argv) {
     sac.overlap_actor = overlap_actor;
     nlohmann::json rows = nlohmann::json::array();
     // deploy@N: one env step (which builds the next observation) plus the
-    // actor's forward for N environments; fwd@B: the forward alone.
-    std::printf("%-12s %9s %9s %11s %11s %11s", "encoder", "actor", "critic", "deploy@1 ms", "fwd@B ms", "deploy@B ms");
+    // actor's forward for N environments; fwd@B: the forward alone; g: the
+    // same with the forward replayed as a CUDA graph (GraphedPolicy).
+    std::printf("%-12s %9s %9s %11s %11s %11s %11s %11s", "encoder", "actor", "critic", "deploy@1 ms", "fwd@B ms",
+                "deploy@B ms", "g deploy@1", "g deploy@B");
     for (int64_t b : batches) std::printf("  upd@%-5lld packed/dense/graph/pooled ms", (long long)b);
     std::printf("\n");
     std::stringstream names(encoders);
@@ -496,10 +505,25 @@ int main(int argc, char** argv) {
         row[B == 1 ? "act_ms_b1" : "act_ms_bB"] = act * 1e3;
         row[B == 1 ? "step_act_ms_b1" : "step_act_ms_bB"] = step_act * 1e3;
         if (B != 1) row["deploy_envs"] = B;
+        // the same through the captured policy (HEX-PMA's pool: every slot;
+        // HEX-ATTN and TRANSFORMER on their dense path, which a graph holds)
+        if (d.is_cuda() && cuda_graphs_built()) {
+          const bool slots_on_host = kind == EncoderKind::hex_attn || kind == EncoderKind::transformer;
+          GraphedPolicy policy(slots_on_host ? dense_agent : agent);
+          const double graph_act = seconds_per_call(d, [&] { policy.act(obs_batch_from(tensors)); }, seconds);
+          const double graph_step_act = seconds_per_call(d, [&] {
+            step_with(*env, policy.act(obs_batch_from(tensors)).contiguous());
+          }, seconds);
+          row[B == 1 ? "graph_act_ms_b1" : "graph_act_ms_bB"] = graph_act * 1e3;
+          row[B == 1 ? "graph_step_act_ms_b1" : "graph_step_act_ms_bB"] = graph_step_act * 1e3;
+        }
       }
       std::printf("%-12s %9lld %9lld %11.3f %11.3f %11.3f", name.c_str(), (long long)params.actor_total,
                   (long long)params.critic_total, row["step_act_ms_b1"].get<double>(), row["act_ms_bB"].get<double>(),
                   row["step_act_ms_bB"].get<double>());
+      for (const char* key : {"graph_step_act_ms_b1", "graph_step_act_ms_bB"})
+        if (row.contains(key)) std::printf(" %11.3f", row[key].get<double>());
+        else std::printf(" %11s", "-");
       nlohmann::json updates = nlohmann::json::array();
       std::vector<std::pair<int64_t, nlohmann::json>> profiles;
       for (int64_t b : batches) {

@@ -37,6 +37,12 @@ void check_field(const char* name, const torch::Tensor& t, std::vector<int64_t> 
 
 }  // namespace
 
+std::vector<std::pair<const char*, torch::Tensor*>> ObsBatch::fields() {
+  return {{"E", &E},         {"tri_mask", &tri_mask}, {"centers", &centers},
+          {"cell_mask", &cell_mask}, {"T", &T},           {"mask", &mask},
+          {"global", &global},       {"local", &local},   {"nav", &nav}};
+}
+
 ObsBatch ObsBatch::to(torch::Device device) const {
   return map_fields(*this, [&](const torch::Tensor& t) { return t.to(device); });
 }

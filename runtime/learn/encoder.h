@@ -6,6 +6,8 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <torch/nn/module.h>
 #include <torch/types.h>
@@ -44,6 +46,9 @@ struct ObsBatch {
   torch::Tensor packed_features, packed_offsets;
 
   int64_t batch_size() const { return nav.size(0); }
+  // Every observation field with its name ("E", "tri_mask", ..., "nav"),
+  // defined or not, in one fixed order.
+  std::vector<std::pair<const char*, torch::Tensor*>> fields();
   // Every defined field moved to `device` (a copy only where it is elsewhere).
   ObsBatch to(torch::Device device) const;
   // Rows `index` ([n] int64) of every defined field.

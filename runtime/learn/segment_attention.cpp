@@ -34,16 +34,20 @@ Dims check_inputs(const torch::Tensor& q, const torch::Tensor& k, const torch::T
               ", v ", v.sizes(), " must be [L, H, D], [T, H, D], [T, H, D]");
   TORCH_CHECK(k.sizes() == v.sizes() && k.size(1) == q.size(1) && k.size(2) == q.size(2), "segment_attention: q ",
               q.sizes(), ", k ", k.sizes(), " and v ", v.sizes(), " disagree on heads or head width");
+  // the fused CUDA kernels' bfloat16 storage: float32 q, bfloat16 k and v
+  const bool cuda_bf16 = q.is_cuda() && q.scalar_type() == torch::kFloat32 &&
+                         k.scalar_type() == torch::kBFloat16 && v.scalar_type() == torch::kBFloat16;
   for (const torch::Tensor* t : {&q, &k, &v})
-    TORCH_CHECK(t->is_floating_point() && t->scalar_type() == q.scalar_type(), "segment_attention: q, k and v ",
-                "must be of one floating type (float32 for the fused kernels), got ", q.scalar_type(), ", ",
-                k.scalar_type(), " and ", v.scalar_type());
+    TORCH_CHECK(cuda_bf16 || (t->is_floating_point() && t->scalar_type() == q.scalar_type()), "segment_attention: ",
+                "q, k and v must be of one floating type (float32 for the fused kernels, or on CUDA float32 q with ",
+                "bfloat16 k and v), got ", q.scalar_type(), ", ", k.scalar_type(), " and ", v.scalar_type());
   TORCH_CHECK(offsets.dim() == 1 && offsets.size(0) >= 1 && offsets.scalar_type() == torch::kInt64,
               "segment_attention: offsets must be [C + 1] int64, got ", offsets.sizes(), " of ",
               offsets.scalar_type());
   TORCH_CHECK(q.device() == k.device() && k.device() == v.device() && v.device() == offsets.device(),
               "segment_attention: q, k, v and offsets must be on one device");
-  TORCH_CHECK(q.scalar_type() != torch::kFloat32 || segment_attention_head_width_supported(int32_t(q.size(2))),
+  TORCH_CHECK((q.scalar_type() != torch::kFloat32 && !cuda_bf16) ||
+                  segment_attention_head_width_supported(int32_t(q.size(2))),
               "segment_attention: head width ", q.size(2), " is not built (4, 8 or 16)");
   TORCH_CHECK(q.size(0) * q.size(1) <= 8192, "segment_attention: ", q.size(0), " queries x ", q.size(1),
               " heads is more rows than a block's shared memory holds (8192)");
@@ -92,9 +96,11 @@ SegmentAttentionArgs cuda_args(const torch::Tensor& q, const torch::Tensor& k, c
   TORCH_CHECK(d.C <= std::numeric_limits<int32_t>::max(), "segment_attention: ", d.C, " segments, at most 2^31 - 1");
   SegmentAttentionArgs a;
   a.q = q.data_ptr<float>();
-  a.k = k.data_ptr<float>();
-  a.v = v.data_ptr<float>();
+  a.k = k.data_ptr();
+  a.v = v.data_ptr();
+  a.storage = k.scalar_type() == torch::kBFloat16 ? SegmentAttentionStorage::bf16 : SegmentAttentionStorage::f32;
   a.offsets = offsets.data_ptr<int64_t>();
+  a.tokens = d.T;
   a.segments = int32_t(d.C);
   a.queries = int32_t(d.L);
   a.heads = int32_t(d.H);
@@ -108,13 +114,13 @@ SegmentAttentionArgs cuda_args(const torch::Tensor& q, const torch::Tensor& k, c
 std::pair<torch::Tensor, torch::Tensor> forward_pass(const torch::Tensor& q, const torch::Tensor& k,
                                                      const torch::Tensor& v, const torch::Tensor& offsets,
                                                      const Dims& d, double scale) {
-  torch::Tensor out = torch::empty({d.C, d.L, d.H, d.D}, q.options());
+  torch::Tensor out = torch::empty({d.C, d.L, d.H, d.D}, k.options());  // in k's storage
   torch::Tensor lse = torch::empty({d.C, d.L, d.H}, q.options());
   if (q.is_cuda()) {
 #if defined(HEXNAV_LEARN_CUDA_KERNELS)
     const c10::cuda::CUDAGuard guard(q.device());
-    launch_segment_attention_forward(cuda_args(q, k, v, offsets, d, scale), out.data_ptr<float>(),
-                                     lse.data_ptr<float>(), c10::cuda::getCurrentCUDAStream().stream());
+    launch_segment_attention_forward(cuda_args(q, k, v, offsets, d, scale), out.data_ptr(), lse.data_ptr<float>(),
+                                     c10::cuda::getCurrentCUDAStream().stream());
 #else
     TORCH_CHECK(false, "segment_attention: this build has no CUDA kernels for the learner");
 #endif
@@ -145,21 +151,27 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
     const torch::Tensor &q = saved[0], &k = saved[1], &v = saved[2], &offsets = saved[3], &out = saved[4],
                         &lse = saved[5];
     const double scale = ctx->saved_data["scale"].toDouble();
-    const torch::Tensor dout = grad_outputs[0].contiguous();
+    const torch::Tensor dout = grad_outputs[0].to(out.scalar_type()).contiguous();
     const Dims d = check_inputs(q, k, v, offsets);
-    torch::Tensor dq_partial = torch::empty({d.C, d.L, d.H, d.D}, q.options());
-    torch::Tensor dk = torch::zeros_like(k), dv = torch::zeros_like(v);
+    torch::Tensor dq_partial, dk, dv;
     if (q.is_cuda()) {
 #if defined(HEXNAV_LEARN_CUDA_KERNELS)
+      // a share of q's gradient per block; the kernel zeroes the rows of no segment
+      dq_partial = torch::empty({segment_attention_backward_blocks(int32_t(d.C)), d.L, d.H, d.D}, q.options());
+      dk = torch::empty_like(k);
+      dv = torch::empty_like(v);
       const c10::cuda::CUDAGuard guard(q.device());
-      launch_segment_attention_backward(cuda_args(q, k, v, offsets, d, scale), out.data_ptr<float>(),
-                                        lse.data_ptr<float>(), dout.data_ptr<float>(), dq_partial.data_ptr<float>(),
-                                        dk.data_ptr<float>(), dv.data_ptr<float>(),
+      launch_segment_attention_backward(cuda_args(q, k, v, offsets, d, scale), out.data_ptr(), lse.data_ptr<float>(),
+                                        dout.data_ptr(), dq_partial.data_ptr<float>(), dk.data_ptr(), dv.data_ptr(),
                                         c10::cuda::getCurrentCUDAStream().stream());
 #else
       TORCH_CHECK(false, "segment_attention: this build has no CUDA kernels for the learner");
 #endif
     } else {
+      // a share of q's gradient per segment
+      dq_partial = torch::zeros({d.C, d.L, d.H, d.D}, q.options());
+      dk = torch::zeros_like(k);
+      dv = torch::zeros_like(v);
       with_head_width(int32_t(d.D), [&](auto width) {
         cpu_backward<decltype(width)::value>(q.data_ptr<float>(), k.data_ptr<float>(), v.data_ptr<float>(),
                                              offsets.data_ptr<int64_t>(), d, float(scale), out.data_ptr<float>(),
@@ -167,7 +179,7 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
                                              dq_partial.data_ptr<float>(), dk.data_ptr<float>(), dv.data_ptr<float>());
       });
     }
-    // the segments' shares of q's gradient, summed in a fixed order
+    // the shares of q's gradient, summed in a fixed order
     return {dq_partial.sum(0), dk, dv, torch::Tensor(), torch::Tensor()};
   }
 };
@@ -176,14 +188,16 @@ class SegmentAttentionFunction : public torch::autograd::Function<SegmentAttenti
 
 torch::Tensor segment_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                 const torch::Tensor& offsets, double scale) {
-  // the fused kernels are float32: bfloat16 projections (bf16 autocast) are
-  // widened for them; other precisions (the saliency maps' float64
+  // On CUDA bfloat16 projections (bf16 autocast) keep k, v and the output
+  // in bfloat16 (q, a few hundred values, is widened): the kernels' maths is
+  // float32 either way. Other precisions (the saliency maps' float64
   // gradients) take the twin's maths
   const bool bf16 = q.scalar_type() == torch::kBFloat16 || k.scalar_type() == torch::kBFloat16 ||
                     v.scalar_type() == torch::kBFloat16;
   if (bf16 && q.is_cuda())
-    return SegmentAttentionFunction::apply(q.to(torch::kFloat32), k.to(torch::kFloat32), v.to(torch::kFloat32), offsets,
-                                           scale);
+    return SegmentAttentionFunction::apply(q.to(torch::kFloat32), k.to(torch::kBFloat16), v.to(torch::kBFloat16),
+                                           offsets, scale);
+
   if (q.scalar_type() != torch::kFloat32 && q.scalar_type() == k.scalar_type() && k.scalar_type() == v.scalar_type())
     return segment_attention_reference(q, k, v, offsets, scale);
   return SegmentAttentionFunction::apply(q, k, v, offsets, scale);

@@ -13,7 +13,8 @@ namespace hexnav::learn {
 
 // softmax_t(scale q.k_t) v_t of every query over every segment:
 //   q        [L, H, D] float32   the queries, shared by every segment
-//   k, v     [T, H, D] float32   the tokens, segment by segment
+//   k, v     [T, H, D] float32   the tokens, segment by segment (on CUDA also bfloat16: q is then
+//                                widened, the output is bfloat16, the maths float32)
 //   offsets  [C + 1] int64       segment c holds tokens offsets[c] .. offsets[c + 1] - 1 (ascending,
 //                                offsets[0] = 0, offsets[C] <= T; the tokens after offsets[C] belong to none)
 // returns    [C, L, H, D]        0 for an empty segment (it attends to nothing)

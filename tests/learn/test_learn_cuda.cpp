@@ -8,6 +8,7 @@
 
 #include "learn/autocast.h"
 #include "learn/checkpoint_files.h"
+#include "learn/graphed_policy.h"
 #include "learn/graphed_update.h"
 #include "learn/trainer.h"
 
@@ -123,6 +124,13 @@ TEST_CASE("a training on CUDA checkpoints, resumes from its checkpoint and keeps
   }
   CHECK(n == 6);  // every 80 steps to 480
   test::remove_folder(dir);
+}
+
+TEST_CASE("a captured policy needs an agent on CUDA and a build with CUDA graphs, and says so") {
+  SacAgent agent(EncoderKind::hex_pma, model_config(ModelSize::small), SacConfig{}, torch::kCPU);
+  const std::string message = test::torch_error_message([&] { GraphedPolicy policy(agent); });
+  CHECK_THAT(message, Catch::Contains("GraphedPolicy: ") &&
+                          (Catch::Contains("is on cpu, not on CUDA") || Catch::Contains("without CUDA")));
 }
 
 #if defined(HEXNAV_LEARN_CUDA_GRAPHS)
@@ -438,6 +446,39 @@ TEST_CASE("a bf16 update follows the fp32 update's gradients, repeats bit for bi
       }
     }
   }
+}
+
+TEST_CASE("a captured policy acts as the eager policy, follows the agent's updates and refuses another batch",
+          "[gpu]") {
+  if (!cuda_or_skip()) return;
+  for (EncoderKind kind : all_encoder_kinds()) {
+    INFO(encoder_kind_name(kind));
+    test::deterministic_setup(37);
+    ModelConfig c = model_config(ModelSize::small);
+    // HEX-ATTN's and TRANSFORMER's packed slots are counted on the host
+    c.pack_slots = kind != EncoderKind::hex_attn && kind != EncoderKind::transformer;
+    SacAgent agent(kind, c, SacConfig{}, torch::kCUDA);
+    GraphedPolicy policy(agent);  // HEX-PMA: every slot pooled, nothing dropped
+    auto check_against_eager = [&] {
+      const ObsBatch obs = test::random_obs(kind, c, 8).to(torch::kCUDA);  // new values each call
+      const torch::Tensor graphed = policy.act(obs).clone();
+      const torch::Tensor eager = agent.act(obs, /*deterministic=*/true);
+      CHECK(graphed.sizes() == eager.sizes());
+      // the pool's padding tokens change the products' shapes, hence their
+      // summation order (float32, TF32 off)
+      CHECK(test::max_abs_diff(graphed, eager) < 1e-5);
+    };
+    for (int call = 0; call < 4; ++call) check_against_eager();  // two warm-ups, the capture, a replay
+    REQUIRE(policy.captured());
+    for (int i = 0; i < 2; ++i) agent.update(random_batch(kind, c, 16));
+    check_against_eager();  // the replay reads the updated weights
+    CHECK_THAT(test::torch_error_message([&] { policy.act(test::random_obs(kind, c, 4).to(torch::kCUDA)); }),
+               Catch::Contains("has shape [4") && Catch::Contains("the captured graph reads [8"));
+  }
+  // a pool past the observation's slots is refused by name
+  SacAgent agent(EncoderKind::hex_pma, model_config(ModelSize::small), SacConfig{}, torch::kCUDA);
+  CHECK_THAT(test::torch_error_message([&] { GraphedPolicy(agent, 100000); }),
+             Catch::Contains("tokens_per_observation = 100000"));
 }
 
 #endif

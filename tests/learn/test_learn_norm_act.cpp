@@ -116,6 +116,24 @@ TEST_CASE("the fused norm + activation and residual layer on CUDA equal their tw
       for (size_t i = 0; i < a.size(); ++i) CHECK(torch::equal(a[i], b[i]));
     }
   }
+  // x 4 bytes past an aligned address: the kernels' strided layout at the
+  // widths whose aligned rows take the vector loads
+  for (int64_t W : {64, 256}) {
+    INFO("misaligned x of width " << W);
+    const Params p = random_params({500, W}, torch::kCUDA);
+    auto misaligned = [](const torch::Tensor& x) {
+      return torch::cat({torch::zeros({1}, x.options()), x.reshape({-1})}).narrow(0, 1, x.numel()).view(x.sizes());
+    };
+    auto fused_layer = [&](const std::vector<torch::Tensor>& t) {
+      const torch::Tensor x = misaligned(t[0]);
+      REQUIRE(reinterpret_cast<uintptr_t>(x.data_ptr()) % 16 == 4);
+      return residual_norm_act_linear(x, t[1], t[2], 1e-5, AfterNorm::silu, t[3], t[4]);
+    };
+    auto reference_layer = [&](const std::vector<torch::Tensor>& t) {
+      return residual_norm_act_linear_reference(t[0], t[1], t[2], 1e-5, AfterNorm::silu, t[3], t[4]);
+    };
+    check_close(value_and_gradients(p, fused_layer, 12), value_and_gradients(p, reference_layer, 12));
+  }
   // rows of a constant: variance 0, rstd = 1 / sqrt(eps), finite gradients
   Params constant = random_params({4, 64}, torch::kCUDA);
   constant.x = torch::full({4, 64}, 2.5, constant.x.options());
@@ -150,40 +168,43 @@ TEST_CASE("under bf16 autocast the fused ops write bfloat16 and follow LibTorch'
   auto relative = [](const torch::Tensor& a, const torch::Tensor& b) {
     return relative_diff(a.to(torch::kFloat32).cpu(), b.to(torch::kFloat32).cpu());
   };
-  // a float32 residual stream and a bfloat16 one (a bfloat16 product's output)
+  // a float32 residual stream and a bfloat16 one (a bfloat16 product's
+  // output), at the attention blocks' width and the triangle MLP's
   for (torch::ScalarType x_type : {torch::kFloat32, torch::kBFloat16}) {
     for (AfterNorm act : {AfterNorm::silu, AfterNorm::identity}) {
-      INFO("x " << x_type << ", activation " << int(act));
-      Params p = random_params({3000, 64}, torch::kCUDA);
-      p.x = p.x.to(x_type);
-      const Bf16Autocast autocast(true);
-      REQUIRE(bf16_autocast_active());
-      auto fused_norm = [&](const std::vector<torch::Tensor>& t) { return norm_act(t[0], t[1], t[2], 1e-5, act); };
-      auto reference_norm = [&](const std::vector<torch::Tensor>& t) {
-        return norm_act_reference(t[0].to(torch::kFloat32), t[1], t[2], 1e-5, act);
-      };
-      const auto a = value_and_gradients(p, fused_norm, 10), r = value_and_gradients(p, reference_norm, 10);
-      CHECK(a[0].scalar_type() == torch::kBFloat16);
-      CHECK(a[1].scalar_type() == x_type);
-      for (size_t i = 0; i < 4; ++i) {
-        INFO(kNames[i]);
-        CHECK(relative(a[i], r[i]) < 2e-2);  // bfloat16's 8 bits
+      for (int64_t W : {64, 256}) {
+        INFO("x " << x_type << ", activation " << int(act) << ", width " << W);
+        Params p = random_params({W == 64 ? 3000 : 20000, W}, torch::kCUDA);
+        p.x = p.x.to(x_type);
+        const Bf16Autocast autocast(true);
+        REQUIRE(bf16_autocast_active());
+        auto fused_norm = [&](const std::vector<torch::Tensor>& t) { return norm_act(t[0], t[1], t[2], 1e-5, act); };
+        auto reference_norm = [&](const std::vector<torch::Tensor>& t) {
+          return norm_act_reference(t[0].to(torch::kFloat32), t[1], t[2], 1e-5, act);
+        };
+        const auto a = value_and_gradients(p, fused_norm, 10), r = value_and_gradients(p, reference_norm, 10);
+        CHECK(a[0].scalar_type() == torch::kBFloat16);
+        CHECK(a[1].scalar_type() == x_type);
+        for (size_t i = 0; i < 4; ++i) {
+          INFO(kNames[i]);
+          CHECK(relative(a[i], r[i]) < 2e-2);  // bfloat16's 8 bits
+        }
+        auto fused_layer = [&](const std::vector<torch::Tensor>& t) {
+          return residual_norm_act_linear(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
+        };
+        auto reference_layer = [&](const std::vector<torch::Tensor>& t) {  // LibTorch's own autocast maths
+          return residual_norm_act_linear_reference(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
+        };
+        const auto b = value_and_gradients(p, fused_layer, 11), rb = value_and_gradients(p, reference_layer, 11);
+        CHECK(b[0].scalar_type() == rb[0].scalar_type());
+        for (size_t i = 0; i < b.size(); ++i) {
+          INFO(kNames[i]);
+          CHECK(b[i].scalar_type() == rb[i].scalar_type());
+          CHECK(relative(b[i], rb[i]) < 3e-2);
+        }
+        const auto again = value_and_gradients(p, fused_layer, 11);
+        for (size_t i = 0; i < b.size(); ++i) CHECK(torch::equal(b[i], again[i]));
       }
-      auto fused_layer = [&](const std::vector<torch::Tensor>& t) {
-        return residual_norm_act_linear(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
-      };
-      auto reference_layer = [&](const std::vector<torch::Tensor>& t) {  // LibTorch's own autocast maths
-        return residual_norm_act_linear_reference(t[0], t[1], t[2], 1e-5, act, t[3], t[4]);
-      };
-      const auto b = value_and_gradients(p, fused_layer, 11), rb = value_and_gradients(p, reference_layer, 11);
-      CHECK(b[0].scalar_type() == rb[0].scalar_type());
-      for (size_t i = 0; i < b.size(); ++i) {
-        INFO(kNames[i]);
-        CHECK(b[i].scalar_type() == rb[i].scalar_type());
-        CHECK(relative(b[i], rb[i]) < 3e-2);
-      }
-      const auto again = value_and_gradients(p, fused_layer, 11);
-      for (size_t i = 0; i < b.size(); ++i) CHECK(torch::equal(b[i], again[i]));
     }
   }
 }

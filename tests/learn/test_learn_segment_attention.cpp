@@ -152,6 +152,30 @@ TEST_CASE("the fused segment attention on CUDA equals its twin and the CPU op, a
   Case cpu{c.q.cpu(), c.k.cpu(), c.v.cpu(), c.offsets.cpu(), c.scale};
   const auto host = run_once(cpu, dout.cpu());
   for (size_t i = 0; i < a.size(); ++i) CHECK(relative_diff(a[i].cpu(), host[i]) < 1e-5);
+
+  // bfloat16 k and v (bf16 autocast's projections): out, dk and dv stored in
+  // bfloat16, the maths float32: the float32 op on the same rounded values,
+  // within bfloat16's rounding of the stored results
+  Case rounded = c;
+  rounded.k = c.k.to(torch::kBFloat16).to(torch::kFloat32);
+  rounded.v = c.v.to(torch::kBFloat16).to(torch::kFloat32);
+  const torch::Tensor dout_rounded = dout.to(torch::kBFloat16).to(torch::kFloat32);
+  Case bf16 = rounded;
+  bf16.k = rounded.k.to(torch::kBFloat16);
+  bf16.v = rounded.v.to(torch::kBFloat16);
+  const auto low = run_once(bf16, dout_rounded), full = run_once(rounded, dout_rounded);
+  CHECK(low[0].scalar_type() == torch::kBFloat16);
+  CHECK(low[1].scalar_type() == torch::kFloat32);
+  CHECK(low[2].scalar_type() == torch::kBFloat16);
+  const char* names[] = {"out", "d q", "d k", "d v"};
+  for (size_t i = 0; i < low.size(); ++i) {
+    INFO(names[i]);
+    CHECK(relative_diff(low[i].to(torch::kFloat32), full[i]) < 1e-2);  // bfloat16's 8 bits
+  }
+  const auto low_again = run_once(bf16, dout_rounded);
+  for (size_t i = 0; i < low.size(); ++i) CHECK(torch::equal(low[i], low_again[i]));
+  const int64_t used = c.offsets[c.offsets.size(0) - 1].item<int64_t>();
+  CHECK(low[2].narrow(0, used, c.k.size(0) - used).abs().max().item<double>() == 0.0);  // the pool's tail
 }
 
 TEST_CASE("pack_tokens keeps the best ranks of every cell when the pool overflows, cell by cell, and counts the rest") {
