@@ -1,10 +1,7 @@
 #include "learn/graphed_policy.h"
 
 #if defined(HEXNAV_TORCH_CUDA)
-#include <ATen/cuda/CUDAEvent.h>
-#include <ATen/cuda/CUDAGraph.h>
-#include <c10/cuda/CUDAGuard.h>
-#include <c10/cuda/CUDAStream.h>
+#include "learn/graph_capture.h"
 #endif
 
 namespace hexnav::learn {
@@ -27,18 +24,12 @@ bool capturable(const SacAgent& agent) {
 struct GraphedPolicy::Impl {
   SacAgent& agent;
   int64_t tokens_per_observation;
-  int warmups_left;
-  c10::cuda::CUDAStream stream;
-  ObsBatch obs;         // the graph's static input
-  torch::Tensor action; // its static output
-  at::cuda::CUDAGraph graph;
-  bool captured = false;
+  GraphCapture capture;
+  ObsBatch obs;          // the graph's static input
+  torch::Tensor action;  // its static output
 
   Impl(SacAgent& a, int64_t tokens, int warmups)
-      : agent(a),
-        tokens_per_observation(tokens),
-        warmups_left(warmups),
-        stream(c10::cuda::getStreamFromPool(false, a.device().index())) {}
+      : agent(a), tokens_per_observation(tokens), capture(a.device(), warmups) {}
 
   // The static input: allocated by the first call, overwritten in place after.
   void take_input(const ObsBatch& from) {
@@ -72,33 +63,12 @@ struct GraphedPolicy::Impl {
 
   torch::Tensor run(const ObsBatch& o) {
     take_input(o);
-    if (captured) {
-      graph.replay();
+    if (capture.captured) {
+      capture.graph.replay();
       return action;
     }
-    // Warm-up and capture on a side stream, ordered after the input copies
-    // on the caller's stream, which in turn waits for them.
-    c10::cuda::CUDAStream caller = c10::cuda::getCurrentCUDAStream(agent.device().index());
-    at::cuda::CUDAEvent input_ready, done;
-    input_ready.record(caller);
-    input_ready.block(stream);
-    torch::Tensor out;
-    {
-      c10::cuda::CUDAStreamGuard guard(stream);
-      if (warmups_left > 0) {
-        --warmups_left;
-        out = agent.act(obs, /*deterministic=*/true);
-      } else {
-        graph.capture_begin();
-        action = agent.act(obs, /*deterministic=*/true);
-        graph.capture_end();
-        captured = true;
-        graph.replay();  // the capture itself ran nothing
-        out = action;
-      }
-    }
-    done.record(stream);
-    done.block(caller);
+    torch::Tensor out = capture.run([&] { return agent.act(obs, /*deterministic=*/true); });
+    if (capture.captured) action = out;
     return out;
   }
 };
@@ -118,7 +88,7 @@ GraphedPolicy::GraphedPolicy(SacAgent& agent, int64_t tokens_per_observation, in
 
 torch::Tensor GraphedPolicy::act(const ObsBatch& obs) { return m_impl->run(obs); }
 
-bool GraphedPolicy::captured() const { return m_impl->captured; }
+bool GraphedPolicy::captured() const { return m_impl->capture.captured; }
 
 #else
 

@@ -3,10 +3,7 @@
 #include <vector>
 
 #if defined(HEXNAV_TORCH_CUDA)
-#include <ATen/cuda/CUDAEvent.h>
-#include <ATen/cuda/CUDAGraph.h>
-#include <c10/cuda/CUDAGuard.h>
-#include <c10/cuda/CUDAStream.h>
+#include "learn/graph_capture.h"
 #endif
 
 namespace hexnav::learn {
@@ -38,16 +35,12 @@ const char* const kInputNames[] = {
 
 struct GraphedUpdate::Impl {
   SacAgent& agent;
-  int warmups_left;
-  c10::cuda::CUDAStream stream;
+  GraphCapture capture;
   Batch batch;        // the graph's static inputs
   UpdateNoise noise;
   UpdateStats stats;  // the graph's static outputs
-  at::cuda::CUDAGraph graph;
-  bool captured = false;
 
-  Impl(SacAgent& a, int warmups)
-      : agent(a), warmups_left(warmups), stream(c10::cuda::getStreamFromPool(false, a.device().index())) {}
+  Impl(SacAgent& a, int warmups) : agent(a), capture(a.device(), warmups) {}
 
   // The static inputs: allocated by the first call, overwritten in place after.
   void take_inputs(const Batch& b, const UpdateNoise& n) {
@@ -77,33 +70,12 @@ struct GraphedUpdate::Impl {
 
   UpdateStats run(const Batch& b, const UpdateNoise& n) {
     take_inputs(b, n);
-    if (captured) {
-      graph.replay();
+    if (capture.captured) {
+      capture.graph.replay();
       return stats;
     }
-    // Warm-up and capture on a side stream, ordered after the input copies
-    // on the caller's stream, which in turn waits for them.
-    c10::cuda::CUDAStream caller = c10::cuda::getCurrentCUDAStream(agent.device().index());
-    at::cuda::CUDAEvent inputs_ready, done;
-    inputs_ready.record(caller);
-    inputs_ready.block(stream);
-    UpdateStats out;
-    {
-      c10::cuda::CUDAStreamGuard guard(stream);
-      if (warmups_left > 0) {
-        --warmups_left;
-        out = agent.update(batch, noise);
-      } else {
-        graph.capture_begin();
-        stats = agent.update(batch, noise);
-        graph.capture_end();
-        captured = true;
-        graph.replay();  // the capture itself ran nothing
-        out = stats;
-      }
-    }
-    done.record(stream);
-    done.block(caller);
+    UpdateStats out = capture.run([&] { return agent.update(batch, noise); });
+    if (capture.captured) stats = out;
     return out;
   }
 };
@@ -121,7 +93,7 @@ GraphedUpdate::GraphedUpdate(SacAgent& agent, int warmup_updates) {
 
 UpdateStats GraphedUpdate::update(const Batch& batch, const UpdateNoise& noise) { return m_impl->run(batch, noise); }
 
-bool GraphedUpdate::captured() const { return m_impl->captured; }
+bool GraphedUpdate::captured() const { return m_impl->capture.captured; }
 
 #else
 
