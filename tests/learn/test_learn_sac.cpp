@@ -3,6 +3,7 @@
 #include "learn/graphed_update.h"
 
 #include <cmath>
+#include <memory>
 #include <sstream>
 
 using namespace hexnav::learn;
@@ -49,6 +50,30 @@ std::vector<torch::Tensor> all_tensors(SacAgent& agent) {
   for (auto& p : agent.target_critic()->parameters()) out.push_back(p.detach().clone());
   out.push_back(agent.log_alpha().detach().clone());
   return out;
+}
+
+// Two agents of settings `first` and `second` and a third of the defaults
+// that is never updated (the state their losses start from), all from one
+// initialisation (`seed`), and a batch of N with its noise (`batch_seed`).
+struct SameStart {
+  std::unique_ptr<SacAgent> first, second, before;
+  Batch batch;
+  UpdateNoise noise;
+};
+
+SameStart same_start(EncoderKind kind, const ModelConfig& c, const SacConfig& first, const SacConfig& second,
+                     uint64_t seed, uint64_t batch_seed, int64_t N) {
+  SameStart s;
+  test::deterministic_setup(seed);
+  s.first = std::make_unique<SacAgent>(kind, c, first, torch::kCPU);
+  test::deterministic_setup(seed);
+  s.second = std::make_unique<SacAgent>(kind, c, second, torch::kCPU);
+  test::deterministic_setup(seed);
+  s.before = std::make_unique<SacAgent>(kind, c, SacConfig{}, torch::kCPU);
+  torch::manual_seed(batch_seed);
+  s.batch = random_batch(kind, c, N);
+  s.noise = s.before->draw_noise(N);
+  return s;
 }
 
 }  // namespace
@@ -200,15 +225,10 @@ TEST_CASE("fewer_passes: the actor loss reads the encoding from before the criti
     INFO(encoder_kind_name(kind));
     SacConfig fewer;
     fewer.fewer_passes = true;
-    test::deterministic_setup(23);
-    SacAgent reused(kind, c, fewer, torch::kCPU);
-    test::deterministic_setup(23);
-    SacAgent cleanrl(kind, c, SacConfig{}, torch::kCPU);
-    test::deterministic_setup(23);
-    SacAgent before(kind, c, SacConfig{}, torch::kCPU);  // never updated: the state the losses start from
-    torch::manual_seed(5);
-    const Batch b = random_batch(kind, c, N);
-    const UpdateNoise noise = before.draw_noise(N);
+    SameStart s = same_start(kind, c, fewer, SacConfig{}, 23, 5, N);
+    SacAgent &reused = *s.first, &cleanrl = *s.second, &before = *s.before;
+    const Batch& b = s.batch;
+    const UpdateNoise& noise = s.noise;
     const UpdateStats r = reused.update(b, noise), d = cleanrl.update(b, noise);
     CHECK(torch::equal(r.critic_loss, d.critic_loss));
     CHECK(torch::equal(reused.critic_optimizer().flat_parameters(), cleanrl.critic_optimizer().flat_parameters()));
@@ -239,15 +259,10 @@ TEST_CASE("overlap_actor: the actor loss reads the critic from before its step, 
     fewer.fewer_passes = true;
     SacConfig overlap = fewer;
     overlap.overlap_actor = true;
-    test::deterministic_setup(24);
-    SacAgent overlapped(kind, c, overlap, torch::kCPU);
-    test::deterministic_setup(24);
-    SacAgent reused(kind, c, fewer, torch::kCPU);
-    test::deterministic_setup(24);
-    SacAgent before(kind, c, SacConfig{}, torch::kCPU);  // never updated: the state the losses start from
-    torch::manual_seed(6);
-    const Batch b = random_batch(kind, c, N);
-    const UpdateNoise noise = before.draw_noise(N);
+    SameStart s = same_start(kind, c, overlap, fewer, 24, 6, N);
+    SacAgent &overlapped = *s.first, &reused = *s.second, &before = *s.before;
+    const Batch& b = s.batch;
+    const UpdateNoise& noise = s.noise;
     const UpdateStats o = overlapped.update(b, noise), r = reused.update(b, noise);
     CHECK(torch::equal(o.critic_loss, r.critic_loss));
     CHECK(torch::equal(overlapped.critic_optimizer().flat_parameters(), reused.critic_optimizer().flat_parameters()));
