@@ -110,6 +110,39 @@ torch::Tensor MultiHeadAttentionImpl::forward_segments(const torch::Tensor& x, c
   return linear(m_out, o.reshape({C, L, D}));                                               // [C, L, D]
 }
 
+bool MultiHeadAttentionImpl::folds_queries(int64_t L) const { return m_heads * L <= m_q->weight.size(0); }
+
+torch::Tensor MultiHeadAttentionImpl::forward_shared_queries(const torch::Tensor& x, const torch::Tensor& y,
+                                                             const torch::Tensor& key_valid) {
+  TORCH_CHECK(x.dim() == 2 && y.dim() == 3 && x.size(1) == y.size(2), "forward_shared_queries: x ", x.sizes(),
+              " must be [L, D] and y ", y.sizes(), " [B, S, D]");
+  TORCH_CHECK(key_valid.scalar_type() == torch::kBool && key_valid.dim() == 2 && key_valid.size(0) == y.size(0) &&
+                  key_valid.size(1) == y.size(1),
+              "forward_shared_queries: key_valid ", key_valid.sizes(), " must be bool [B, S] for y ", y.sizes());
+  const int64_t B = y.size(0), L = x.size(0), D = x.size(1), H = m_heads, d_head = D / H;
+  const torch::Tensor q = linear(m_q, x).view({L, H, d_head});                                   // [L, H, d_head]
+  // The queries as one block-diagonal [D, H L]: column (h, l) holds query l
+  // of head h in head h's rows, zeros elsewhere; W_k^T folded in
+  const torch::Tensor heads = torch::eye(H, q.options()).view({H, 1, H, 1});
+  const torch::Tensor queries = (q.permute({1, 2, 0}).unsqueeze(2) * heads).reshape({D, H * L});
+  const torch::Tensor fold = product_parameter(m_k->weight).t().matmul(queries) * (1.0 / std::sqrt(double(d_head)));
+  torch::Tensor scores = torch::bmm(fold.t().unsqueeze(0).expand({B, H * L, D}), y.transpose(1, 2));  // [B, H L, S]
+  const torch::Tensor valid = key_valid.unsqueeze(1);                                             // [B, 1, S]
+  scores = scores.masked_fill(valid.logical_not(), lowest_finite(scores.scalar_type()));
+  // as attend(): a set with no valid key is uniform here, then zeroed
+  const torch::Tensor weights = softmax_in_type(scores, -1) * valid.to(scores.scalar_type());  // [B, H L, S]
+  const torch::Tensor pooled = torch::bmm(weights, y);                                        // [B, H L, D]
+  // each head's values: its rows of W_v on its weighted sums of y, plus
+  // b_v where the weights sum to 1 (a set with a valid key)
+  const torch::Tensor by_head = pooled.view({B, H, L, D}).transpose(0, 1).reshape({H, B * L, D});
+  const torch::Tensor w_v = product_parameter(m_v->weight).view({H, d_head, D});
+  torch::Tensor o = torch::bmm(by_head, w_v.transpose(1, 2));                                 // [H, B L, d_head]
+  o = o.view({H, B, L, d_head}).permute({1, 2, 0, 3}).reshape({B, L, D});
+  const torch::Tensor any_valid = key_valid.any(1).to(o.scalar_type()).view({B, 1, 1});
+  o = o + product_parameter(m_v->bias).to(o.scalar_type()) * any_valid;
+  return linear(m_out, o);                                                                    // [B, L, D]
+}
+
 AttentionBlockImpl::AttentionBlockImpl(int64_t width, int64_t heads, Activation act) : m_act(act) {
   m_attention = register_module("attention", MultiHeadAttention(width, heads));
   m_norm_attention = register_module("norm_attention", torch::nn::LayerNorm(torch::nn::LayerNormOptions({width})));
@@ -125,6 +158,11 @@ torch::Tensor AttentionBlockImpl::forward(const torch::Tensor& x, const torch::T
 torch::Tensor AttentionBlockImpl::forward_segments(const torch::Tensor& x, const torch::Tensor& y,
                                                    const torch::Tensor& offsets) {
   return finish(x, m_attention->forward_segments(x, y, offsets));  // [C, L, D], x broadcast over the segments
+}
+
+torch::Tensor AttentionBlockImpl::forward_shared_queries(const torch::Tensor& x, const torch::Tensor& y,
+                                                         const torch::Tensor& key_valid) {
+  return finish(x, m_attention->forward_shared_queries(x, y, key_valid));  // [B, L, D], x broadcast over the sets
 }
 
 torch::Tensor AttentionBlockImpl::finish(const torch::Tensor& x, const torch::Tensor& attended) {
@@ -146,9 +184,14 @@ PoolingAttentionImpl::PoolingAttentionImpl(int64_t width, int64_t heads, int64_t
 }
 
 torch::Tensor PoolingAttentionImpl::forward(const torch::Tensor& z, const torch::Tensor& valid) {
+  if (z.is_cuda() && m_block->folds_queries(m_seeds.size(0))) return forward_folded(z, valid);
   const torch::Tensor& seeds = product_parameter(m_seeds);
   torch::Tensor s = seeds.unsqueeze(0).expand({z.size(0), seeds.size(0), seeds.size(1)});  // [B, k, D]
   return m_block(s, z, valid);                                                                   // [B, k, D]
+}
+
+torch::Tensor PoolingAttentionImpl::forward_folded(const torch::Tensor& z, const torch::Tensor& valid) {
+  return m_block->forward_shared_queries(product_parameter(m_seeds), z, valid);  // [B, k, D]
 }
 
 torch::Tensor PoolingAttentionImpl::forward_segments(const torch::Tensor& z, const torch::Tensor& offsets) {

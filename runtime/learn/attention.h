@@ -36,6 +36,19 @@ class MultiHeadAttentionImpl : public torch::nn::Module {
   // rows, each segment's tokens as keys) with an empty segment's keys all
   // invalid.
   torch::Tensor forward_segments(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& offsets);
+  // One set of queries x [L, D] shared by every set of y [B, S, D]
+  // (key_valid [B, S] bool) -> [B, L, D]: forward(x expanded to B rows, y,
+  // key_valid), with the key and value projections folded into the
+  // queries. The scores are y (W_k^T Q) over all heads at once (b_k shifts
+  // each query's scores alike, so softmax drops it), and each head's values
+  // are W_v applied after the weighted sum of y: no [B, S, D] keys or
+  // values, no per-head transposes. Costs B S D (H L) multiply-adds a
+  // product where the projections cost B S D D: the cheaper form when
+  // folds_queries(L).
+  torch::Tensor forward_shared_queries(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+  // Whether L shared queries take forward_shared_queries's folded products
+  // on CUDA: while heads x L is at most the width.
+  bool folds_queries(int64_t L) const;
 
  private:
   int64_t m_heads;
@@ -53,6 +66,10 @@ class AttentionBlockImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
   // x [L, D] shared by every segment, y [T, D] packed, offsets [C + 1] -> [C, L, D].
   torch::Tensor forward_segments(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& offsets);
+  // x [L, D] shared by every set of y [B, S, D], key_valid [B, S] -> [B, L, D]
+  // (MultiHeadAttention::forward_shared_queries).
+  torch::Tensor forward_shared_queries(const torch::Tensor& x, const torch::Tensor& y, const torch::Tensor& key_valid);
+  bool folds_queries(int64_t L) const { return m_attention->folds_queries(L); }
 
  private:
   torch::Tensor finish(const torch::Tensor& x, const torch::Tensor& attended);  // LN(H + rFF(H)), H = LN(x + attended)
@@ -71,7 +88,12 @@ class PoolingAttentionImpl : public torch::nn::Module {
   PoolingAttentionImpl(int64_t width, int64_t heads, int64_t seeds, Activation act);
   // z [B, S, D] set, valid [B, S] bool (true = element present) -> [B, k, D].
   // An empty set gives LN(LN(S) + rFF(LN(S))): the seeds alone, finite.
+  // On CUDA through the folded products where they are cheaper
+  // (MultiHeadAttention::forward_shared_queries: the grid PMA); the CPU
+  // keeps the expanded seeds' products (the learning test's fixed numbers).
   torch::Tensor forward(const torch::Tensor& z, const torch::Tensor& valid);
+  // The same through the folded products on any device (the tests).
+  torch::Tensor forward_folded(const torch::Tensor& z, const torch::Tensor& valid);
   // The PMA of each segment of the packed set z [T, D] (offsets [C + 1]
   // int64, learn/segment_attention.h) -> [C, k, D]: forward's result for
   // each segment as a set, the seeds projected once for all of them.

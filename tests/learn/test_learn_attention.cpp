@@ -85,3 +85,47 @@ TEST_CASE("an attention block maps [B, L, D] queries over [B, S, D] tokens to [B
   // per-row rounding: OpenBLAS may take another kernel path for an edge row).
   CHECK(test::max_abs_diff(pooled[0], pooled[1]) < 1e-6);
 }
+
+TEST_CASE("the folded pooling attention equals the expanded seeds' attention: output and every gradient") {
+  test::deterministic_setup(6);
+  const int64_t B = 4, S = 9, D = 16, H = 4, seeds = 3;  // H x seeds = 12 <= D: the grid PMA's case
+  PoolingAttention pma(D, H, seeds, Activation::silu);
+  pma->to(torch::kFloat64);
+  REQUIRE(pma->forward_folded(torch::zeros({1, S, D}, torch::kFloat64), torch::ones({1, S}, torch::kBool)).size(1) ==
+          seeds);
+  torch::Tensor z = torch::randn({B, S, D}, torch::kFloat64).requires_grad_(true);
+  torch::Tensor valid = torch::rand({B, S}) < 0.5;
+  valid[0].fill_(true);   // a full set
+  valid[1].fill_(false);  // an empty one: the seeds alone, zero attention
+  valid[2][4] = true;
+  torch::Tensor weights = torch::randn({B, seeds, D}, torch::kFloat64);  // a loss that reads every output
+  auto run = [&](bool folded) {
+    for (auto& p : pma->parameters()) p.mutable_grad() = torch::Tensor();
+    z.mutable_grad() = torch::Tensor();
+    torch::Tensor out = folded ? pma->forward_folded(z, valid) : pma->forward(z, valid);
+    (out * weights).sum().backward();
+    std::vector<torch::Tensor> grads{out.detach(), z.grad().clone()};
+    for (auto& p : pma->parameters())  // b_k takes no gradient when folded (softmax drops it): as zero
+      grads.push_back(p.grad().defined() ? p.grad().clone() : torch::zeros_like(p));
+    return grads;
+  };
+  const std::vector<torch::Tensor> reference = run(false), folded = run(true);
+  REQUIRE(reference.size() == folded.size());
+  for (size_t i = 0; i < reference.size(); ++i) {
+    INFO("tensor " << i << " (0: output, 1: dz, then the parameters in order)");
+    const double scale = std::max(1.0, reference[i].abs().max().item<double>());
+    CHECK(test::max_abs_diff(reference[i], folded[i]) < 1e-12 * scale);
+  }
+  // the empty set's output is the seeds alone: equal to a set of other values, all masked
+  torch::Tensor other = torch::randn({B, S, D}, torch::kFloat64);
+  CHECK(test::max_abs_diff(pma->forward_folded(other, valid)[1], folded[0][1]) < 1e-12);
+}
+
+TEST_CASE("the folded pooling attention refuses mismatched shapes, naming them") {
+  AttentionBlock block(8, 2, Activation::silu);
+  const torch::Tensor y = torch::randn({2, 5, 8});
+  CHECK_THROWS_WITH(block->forward_shared_queries(torch::randn({3, 4}), y, torch::ones({2, 5}, torch::kBool)),
+                    Catch::Contains("must be [L, D]"));
+  CHECK_THROWS_WITH(block->forward_shared_queries(torch::randn({3, 8}), y, torch::ones({2, 4}, torch::kBool)),
+                    Catch::Contains("key_valid"));
+}
