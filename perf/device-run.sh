@@ -92,6 +92,9 @@ jobs=$(nproc)
 # BUILD_DIR: binaries built elsewhere (perf/prebuild.sh), so a call spends
 # no device time compiling; the Python module is still built here.
 build=${BUILD_DIR:-build/gpu}
+# perf/prebuild.sh carries its programs xz-compressed (a fifth of their size,
+# so they fit the call's 64 MiB beside .devdeps and a run's checkpoints)
+for packed in "$build"/*/*.xz; do [[ -f $packed ]] && xz -d -f "$packed"; done
 
 if has build; then
   torch_prefix=$(python3 -c 'import torch; print(torch.utils.cmake_prefix_path)' 2>/dev/null || true)

@@ -38,7 +38,10 @@ if [[ ${PREBUILD_LEARN:-0} == 1 ]]; then
   cp build/prebuilt-learn/samples/hexnav .prebuilt/samples/
   strip .prebuilt/tests/hexnav_learn_tests .prebuilt/perf/hexnav_bench_learn .prebuilt/samples/hexnav
 fi
-ls -la .prebuilt/tests .prebuilt/perf; cat .prebuilt/COMMIT
+# xz: a fifth of the size (perf/device-run.sh unpacks them), so the programs,
+# .devdeps and a run's checkpoints fit one call's 64 MiB
+xz -T0 -6 -f .prebuilt/*/hexnav*
+ls -la .prebuilt/*/; cat .prebuilt/COMMIT
 # The step kernels' registers and spills (ptxas -v on the same command): a
 # spill or a block fewer per SM shows up here before any device time is spent.
 compile=$(ninja -C "$build" -t commands kernels/CMakeFiles/hexnav_kernels.dir/env_step.cu.o | tail -n 1)

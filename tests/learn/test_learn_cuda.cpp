@@ -152,6 +152,12 @@ double cosine(const torch::Tensor& a, const torch::Tensor& b) {
   return (a * b).sum().item<double>() / (a.norm().item<double>() * b.norm().item<double>() + 1e-30);
 }
 
+// A parameter's gradient, zero where it has none (a parameter the output
+// does not depend on: the grid PMA's key bias, folded away on CUDA).
+torch::Tensor grad_or_zeros(const torch::Tensor& p) {
+  return p.grad().defined() ? p.grad().clone() : torch::zeros_like(p);
+}
+
 // Every defined field of `to` overwritten in place by `from`'s values.
 void copy_obs(ObsBatch& to, const ObsBatch& from) {
   for (auto [dst, src] : {std::pair{&to.E, &from.E}, {&to.tri_mask, &from.tri_mask}, {&to.centers, &from.centers},
@@ -193,7 +199,7 @@ TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and
       copy_obs(obs, test::random_obs(kind, c, 8).to(torch::kCUDA));  // new values, same buffers
       graph.replay();
       h_graph = h_graph.clone();
-      for (auto& p : encoder->parameters()) grads_graph.push_back(p.grad().clone());
+      for (auto& p : encoder->parameters()) grads_graph.push_back(grad_or_zeros(p));
       h_eager = forward_backward();
     }
     torch::cuda::synchronize();
@@ -205,8 +211,8 @@ TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and
     auto params = encoder->parameters();
     double worst = 0.0;
     for (size_t i = 0; i < params.size(); ++i)
-      worst = std::max(worst, test::max_abs_diff(grads_graph[i], params[i].grad()) /
-                                  (1.0 + params[i].grad().abs().max().item<double>()));
+      worst = std::max(worst, test::max_abs_diff(grads_graph[i], grad_or_zeros(params[i])) /
+                                  (1.0 + grad_or_zeros(params[i]).abs().max().item<double>()));
     std::cout << encoder_kind_name(kind) << ": CUDA graph replay, max relative gradient difference " << worst << "\n";
     CHECK(worst < 1e-5);
   }
