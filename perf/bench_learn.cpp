@@ -508,8 +508,7 @@ int main(int argc, char** argv) {
         // the same through the captured policy (HEX-PMA's pool: every slot;
         // HEX-ATTN and TRANSFORMER on their dense path, which a graph holds)
         if (d.is_cuda() && cuda_graphs_built()) {
-          const bool slots_on_host = kind == EncoderKind::hex_attn || kind == EncoderKind::transformer;
-          GraphedPolicy policy(slots_on_host ? dense_agent : agent);
+          GraphedPolicy policy(GraphedPolicy::captures(agent) ? agent : dense_agent);
           const double graph_act = seconds_per_call(d, [&] { policy.act(obs_batch_from(tensors)); }, seconds);
           const double graph_step_act = seconds_per_call(d, [&] {
             step_with(*env, policy.act(obs_batch_from(tensors)).contiguous());

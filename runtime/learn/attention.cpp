@@ -127,18 +127,19 @@ torch::Tensor MultiHeadAttentionImpl::forward_shared_queries(const torch::Tensor
   const torch::Tensor queries = (q.permute({1, 2, 0}).unsqueeze(2) * heads).reshape({D, H * L});
   const torch::Tensor fold = product_parameter(m_k->weight).t().matmul(queries) * (1.0 / std::sqrt(double(d_head)));
   torch::Tensor scores = torch::bmm(fold.t().unsqueeze(0).expand({B, H * L, D}), y.transpose(1, 2));  // [B, H L, S]
-  const torch::Tensor valid = key_valid.unsqueeze(1);                                             // [B, 1, S]
-  scores = scores.masked_fill(valid.logical_not(), lowest_finite(scores.scalar_type()));
-  // as attend(): a set with no valid key is uniform here, then zeroed
-  const torch::Tensor weights = softmax_in_type(scores, -1) * valid.to(scores.scalar_type());  // [B, H L, S]
-  const torch::Tensor pooled = torch::bmm(weights, y);                                        // [B, H L, D]
+  // in place: the product's backward reads its inputs, not its output
+  scores.masked_fill_(key_valid.unsqueeze(1).logical_not(), lowest_finite(scores.scalar_type()));
+  // A set with no valid key is uniform here; its weighted sum is zeroed
+  // below (a [B] factor, where attend() multiplies all the weights by the
+  // mask): in a set with a valid key the masked weights are already 0
+  const torch::Tensor any_valid = key_valid.any(1).to(scores.scalar_type()).view({B, 1, 1});
+  const torch::Tensor pooled = torch::bmm(softmax_in_type(scores, -1), y) * any_valid;        // [B, H L, D]
   // each head's values: its rows of W_v on its weighted sums of y, plus
   // b_v where the weights sum to 1 (a set with a valid key)
   const torch::Tensor by_head = pooled.view({B, H, L, D}).transpose(0, 1).reshape({H, B * L, D});
   const torch::Tensor w_v = product_parameter(m_v->weight).view({H, d_head, D});
   torch::Tensor o = torch::bmm(by_head, w_v.transpose(1, 2));                                 // [H, B L, d_head]
   o = o.view({H, B, L, d_head}).permute({1, 2, 0, 3}).reshape({B, L, D});
-  const torch::Tensor any_valid = key_valid.any(1).to(o.scalar_type()).view({B, 1, 1});
   o = o + product_parameter(m_v->bias).to(o.scalar_type()) * any_valid;
   return linear(m_out, o);                                                                    // [B, L, D]
 }

@@ -8,19 +8,6 @@ namespace hexnav::learn {
 
 #if defined(HEXNAV_TORCH_CUDA)
 
-namespace {
-
-// Whether the agent's act() reads nothing on the host: HEX-PMA pools its
-// tokens (the static ObsBatch says how many), the CNNs have no slots, and
-// HEX-ATTN and TRANSFORMER take their dense path only with pack_slots off.
-bool capturable(const SacAgent& agent) {
-  const EncoderKind kind = agent.kind();
-  return kind == EncoderKind::hex_pma || kind == EncoderKind::impala || kind == EncoderKind::impoola ||
-         !agent.model_config().pack_slots;
-}
-
-}  // namespace
-
 struct GraphedPolicy::Impl {
   SacAgent& agent;
   int64_t tokens_per_observation;
@@ -76,7 +63,7 @@ struct GraphedPolicy::Impl {
 GraphedPolicy::GraphedPolicy(SacAgent& agent, int64_t tokens_per_observation, int warmup_calls) {
   const ModelConfig& c = agent.model_config();
   TORCH_CHECK(agent.device().is_cuda(), "GraphedPolicy: the agent is on ", agent.device(), ", not on CUDA");
-  TORCH_CHECK(capturable(agent), "GraphedPolicy: the ", encoder_kind_name(agent.kind()), " encoder packs its slots ",
+  TORCH_CHECK(captures(agent), "GraphedPolicy: the ", encoder_kind_name(agent.kind()), " encoder packs its slots ",
               "(ModelConfig::pack_slots) with counts read on the host; a captured policy needs its dense path");
   TORCH_CHECK(tokens_per_observation >= 0 && tokens_per_observation <= c.M * c.K_cell, "GraphedPolicy: ",
               "tokens_per_observation = ", tokens_per_observation, ", expected 0 (every slot) or 1 .. ",
@@ -103,6 +90,15 @@ torch::Tensor GraphedPolicy::act(const ObsBatch&) { return {}; }
 bool GraphedPolicy::captured() const { return false; }
 
 #endif
+
+// The agent's act() reads nothing on the host: HEX-PMA pools its tokens (the
+// static ObsBatch says how many), the CNNs have no slots, and HEX-ATTN and
+// TRANSFORMER take their dense path only with pack_slots off.
+bool GraphedPolicy::captures(const SacAgent& agent) {
+  const EncoderKind kind = agent.kind();
+  return kind == EncoderKind::hex_pma || kind == EncoderKind::impala || kind == EncoderKind::impoola ||
+         !agent.model_config().pack_slots;
+}
 
 GraphedPolicy::~GraphedPolicy() = default;
 

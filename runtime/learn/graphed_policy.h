@@ -34,6 +34,10 @@ class GraphedPolicy {
   torch::Tensor act(const ObsBatch& obs);
   // Whether the graph has been captured (after warmup_calls calls).
   bool captured() const;
+  // Whether `agent`'s forward can be captured: every encoder but HEX-ATTN
+  // and TRANSFORMER packing their slots with counts read on the host
+  // (ModelConfig::pack_slots; their dense path is capturable).
+  static bool captures(const SacAgent& agent);
 
  private:
   struct Impl;
