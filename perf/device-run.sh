@@ -83,7 +83,11 @@ t_start=$(date +%s)
 # own limit leaves no time to tidy up) still prints its table and packs.
 trap 'echo "stopped by a signal after $(( $(date +%s) - t_start )) s"; summary; exit 124' TERM INT
 
-if [[ -f .devdeps/env.sh ]]; then source .devdeps/env.sh; fi
+# the Debian libraries this machine lacks: .devdeps (a build's), or the
+# runtime half that perf/devdeps-runtime.sh makes (prebuilt programs only)
+for deps in .devdeps .devdeps-runtime; do
+  if [[ -f $deps/env.sh ]]; then source $deps/env.sh; break; fi
+done
 # prebuilt LibTorch programs (PREBUILD_LEARN=1 perf/prebuild.sh) load this machine's torch libraries
 torch_lib=$(python3 -c 'import os, torch; print(os.path.join(os.path.dirname(torch.__file__), "lib"))' 2>/dev/null || true)
 [[ -n $torch_lib ]] && export LD_LIBRARY_PATH=$torch_lib:/usr/local/cuda/lib64${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
