@@ -95,6 +95,12 @@ inline double max_abs_diff(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
 }
 
+// A copy of t's gradient, zeros where it has none (a tensor the output does
+// not read: the grid PMA's key bias on its folded path, an unused input).
+inline torch::Tensor grad_or_zeros(const torch::Tensor& t) {
+  return t.grad().defined() ? t.grad().clone() : torch::zeros_like(t);
+}
+
 // A tiny run on the CPU: small networks, simple maps in the unbounded
 // regime, 480 steps of 8 environments, 40 updates, checkpoints every 160
 // steps. Tests change what they need.

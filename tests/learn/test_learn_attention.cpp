@@ -105,8 +105,7 @@ TEST_CASE("the folded pooling attention equals the expanded seeds' attention: ou
     torch::Tensor out = folded ? pma->forward_folded(z, valid) : pma->forward(z, valid);
     (out * weights).sum().backward();
     std::vector<torch::Tensor> grads{out.detach(), z.grad().clone()};
-    for (auto& p : pma->parameters())  // b_k takes no gradient when folded (softmax drops it): as zero
-      grads.push_back(p.grad().defined() ? p.grad().clone() : torch::zeros_like(p));
+    for (auto& p : pma->parameters()) grads.push_back(test::grad_or_zeros(p));  // b_k: none when folded
     return grads;
   };
   const std::vector<torch::Tensor> reference = run(false), folded = run(true);

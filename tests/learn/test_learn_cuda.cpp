@@ -152,12 +152,6 @@ double cosine(const torch::Tensor& a, const torch::Tensor& b) {
   return (a * b).sum().item<double>() / (a.norm().item<double>() * b.norm().item<double>() + 1e-30);
 }
 
-// A parameter's gradient, zero where it has none (a parameter the output
-// does not depend on: the grid PMA's key bias, folded away on CUDA).
-torch::Tensor grad_or_zeros(const torch::Tensor& p) {
-  return p.grad().defined() ? p.grad().clone() : torch::zeros_like(p);
-}
-
 // Every defined field of `to` overwritten in place by `from`'s values.
 void copy_obs(ObsBatch& to, const ObsBatch& from) {
   for (auto [dst, src] : {std::pair{&to.E, &from.E}, {&to.tri_mask, &from.tri_mask}, {&to.centers, &from.centers},
@@ -199,7 +193,7 @@ TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and
       copy_obs(obs, test::random_obs(kind, c, 8).to(torch::kCUDA));  // new values, same buffers
       graph.replay();
       h_graph = h_graph.clone();
-      for (auto& p : encoder->parameters()) grads_graph.push_back(grad_or_zeros(p));
+      for (auto& p : encoder->parameters()) grads_graph.push_back(test::grad_or_zeros(p));
       h_eager = forward_backward();
     }
     torch::cuda::synchronize();
@@ -210,9 +204,10 @@ TEST_CASE("every encoder's forward and backward are captured in a CUDA graph and
     CHECK(test::max_abs_diff(h_graph, h_eager) < 1e-6);
     auto params = encoder->parameters();
     double worst = 0.0;
-    for (size_t i = 0; i < params.size(); ++i)
-      worst = std::max(worst, test::max_abs_diff(grads_graph[i], grad_or_zeros(params[i])) /
-                                  (1.0 + grad_or_zeros(params[i]).abs().max().item<double>()));
+    for (size_t i = 0; i < params.size(); ++i) {
+      const torch::Tensor eager = test::grad_or_zeros(params[i]);
+      worst = std::max(worst, test::max_abs_diff(grads_graph[i], eager) / (1.0 + eager.abs().max().item<double>()));
+    }
     std::cout << encoder_kind_name(kind) << ": CUDA graph replay, max relative gradient difference " << worst << "\n";
     CHECK(worst < 1e-5);
   }

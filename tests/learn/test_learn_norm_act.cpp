@@ -46,7 +46,7 @@ std::vector<torch::Tensor> value_and_gradients(const Params& p, F&& f, uint64_t 
   const torch::Tensor dy = torch::randn(y.sizes()).to(y.device());
   (y * dy).sum().backward();
   std::vector<torch::Tensor> out{y.detach()};
-  for (const torch::Tensor& t : in) out.push_back(t.grad().defined() ? t.grad() : torch::zeros_like(t));
+  for (const torch::Tensor& t : in) out.push_back(test::grad_or_zeros(t));
   return out;
 }
 
